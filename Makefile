@@ -1,0 +1,44 @@
+# Two commands do all the set-up from a fresh clone: `make demo` and `make test`.
+# Each creates .venv when missing, installs the pinned requirements, and builds the
+# workspace with colcon so that executables land in install/<pkg>/lib/<pkg>/.
+
+PYTHON ?= python3
+VENV := .venv
+VPY := $(VENV)/bin/python
+DEPS_STAMP := $(VENV)/.requirements-installed
+BUILD_STAMP := install/.sar-uav-built
+SOURCES := $(shell find src config -type f -not -name '*.pyc' -not -path '*/__pycache__/*' 2>/dev/null)
+IN_WS := scripts/in-workspace
+
+.PHONY: all build demo test lint clean
+
+all: build
+
+$(VPY):
+	@$(PYTHON) -c 'import sys; assert sys.version_info >= (3, 11), "Python >= 3.11 is needed, found " + sys.version.split()[0]'
+	$(PYTHON) -m venv $(VENV)
+
+$(DEPS_STAMP): requirements.txt | $(VPY)
+	$(VPY) -m pip install --disable-pip-version-check -q -r requirements.txt
+	touch $@
+
+# --symlink-install: edits to Python sources take effect without a rebuild; only new
+# executables, launch or config files need one (make does that when src/ changes).
+$(BUILD_STAMP): $(DEPS_STAMP) $(SOURCES)
+	flock .colcon.lock bash -c '. $(VENV)/bin/activate && colcon --log-base build/log build --symlink-install'
+	ln -sf ../../scripts/sar-uav $(VENV)/bin/sar-uav
+	touch $@
+
+build: $(BUILD_STAMP)
+
+test: build
+	$(IN_WS) python -m pytest tests
+
+demo: build
+	$(IN_WS) sar-uav world --scenario 1800mhz-15pct --png demo-world.png
+
+lint: $(DEPS_STAMP)
+	$(VENV)/bin/ruff check src tests scripts
+
+clean:
+	rm -rf build install log .colcon.lock

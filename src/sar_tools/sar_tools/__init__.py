@@ -1,0 +1,1 @@
+"""The sar-uav command (world, link, train, mission, bench), scenario files and launch files."""
