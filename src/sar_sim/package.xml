@@ -13,6 +13,7 @@
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>sar_core</exec_depend>
+  <exec_depend>sar_ros</exec_depend>
   <exec_depend>python3-pymavlink</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>

@@ -7,6 +7,7 @@
   <maintainer email="maintainers@sar-uav.org">SAR UAV planner maintainers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>sar_core</exec_depend>
+  <exec_depend>sar_ros</exec_depend>
   <exec_depend>sar_planner</exec_depend>
   <exec_depend>sar_coverage</exec_depend>
   <exec_depend>sar_arbiter</exec_depend>
