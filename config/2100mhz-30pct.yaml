@@ -1,0 +1,24 @@
+# Scenario 2100mhz-30pct: 2100 MHz band, 30 % obstacle columns: the paper's hardest scenario.
+# ROS 2 parameter file for every node (/**). Load it with `sar-uav ... --scenario 2100mhz-30pct`
+# or `ros2 run <pkg> <exe> --ros-args --params-file config/2100mhz-30pct.yaml`.
+# Keys are documented (with units and accepted ranges) in docs/world.md and by the
+# config dataclasses in sar_core; a key left out takes the dataclass default.
+/**:
+  ros__parameters:
+    world:
+      seed: 3                      # seeds terrain and obstacles (independent child streams)
+      size_x_m: 1000.0             # east-west extent of the region, m (paper: 1 km^2)
+      size_y_m: 1000.0             # north-south extent of the region, m
+      max_altitude_m: 100.0        # ceiling of the flyable volume above z = 0, m (paper: 100 m)
+      cell_size_m: 10.0            # edge of one cubic grid cell, m -> 100 x 100 x 10 cells
+      terrain_relief_m: 20.0       # max - min height of the fractal terrain, m (0 = flat)
+      terrain_roughness: 0.3       # 0 = smooth rolling hills ... 1 = rough (1 - Hurst exponent)
+      dem_path: ""                 # .npy or .asc elevation grid; "" = seeded fractal terrain
+      obstacle_density: 0.30       # fraction of ground columns carrying an obstacle column
+      obstacle_min_height_m: 10.0  # obstacle heights above ground are uniform in [min, max], m;
+      obstacle_max_height_m: 130.0 # above max_altitude_m a column cannot be overflown
+      takeoff_xy_m: [50.0, 50.0]   # take-off point (x east, y north), m; its column stays free
+      bs_xy_m: [500.0, 500.0]      # base-station site (x, y), m; its column stays free
+      bs_antenna_height_m: 60.0    # base-station antenna height above the ground, m (paper: 60 m)
+    radio:
+      f_mhz: 2100.0          # carrier frequency of the scenario's band, MHz
