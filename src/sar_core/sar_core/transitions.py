@@ -1,0 +1,46 @@
+"""Precomputed grid transitions, so that a Q-learning step is two array look-ups.
+
+States are the flat C-order indices of the [nx, ny, nz] grid (``Grid.flat_index``).
+A move that would leave the region leaves the UAV where it is: ``next_state[s, a] == s``
+and ``off_grid[s, a]`` is True, so that the agent's reward function can add the off-grid
+penalty. Obstacles are not part of this table: entering an occupied cell is a regular
+transition, and whether it ends the episode (a crash) is the agent's business.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from sar_core.actions import action_deltas
+from sar_core.errors import ConfigError
+
+
+def check_shape(shape: Sequence[int]) -> tuple[int, int, int]:
+    """Return ``shape`` as three positive ints, else raise ConfigError naming ``shape``."""
+    if len(shape) != 3 or any(isinstance(n, bool) or int(n) != n or n < 1 for n in shape):
+        raise ConfigError("shape", tuple(shape), "three positive integers (nx, ny, nz)")
+    nx, ny, nz = (int(n) for n in shape)
+    return nx, ny, nz
+
+
+def build_transitions(
+    shape: Sequence[int], connectivity: int = 6
+) -> tuple[npt.NDArray[np.int32], npt.NDArray[np.bool_]]:
+    """Next state of every (state, action) on an obstacle-free grid of ``shape``.
+
+    Returns ``(next_state, off_grid)``, both of shape [S, A] with S = nx*ny*nz and
+    A = 6 or 26: ``next_state`` is int32, ``off_grid`` is True where the move would leave
+    the region (and the UAV therefore stays put).
+    """
+    nx, ny, nz = check_shape(shape)
+    deltas = action_deltas(connectivity)
+    cells = np.indices((nx, ny, nz)).reshape(3, -1).T  # [S, 3], in flat-index order
+    target = cells[:, None, :] + deltas[None, :, :]  # [S, A, 3]
+    inside = np.all((target >= 0) & (target < np.array([nx, ny, nz])), axis=2)
+    flat_target = (target[..., 0] * ny + target[..., 1]) * nz + target[..., 2]
+    own = np.arange(nx * ny * nz)[:, None]
+    next_state = np.where(inside, flat_target, own).astype(np.int32)
+    return next_state, ~inside
