@@ -1,0 +1,175 @@
+"""Scenario files: ROS 2 parameter YAML under ``config/``, one file per scenario.
+
+A scenario file applies to every node (``/**:``) or to named nodes, each with a
+``ros__parameters`` mapping whose nested sections (``world:``, ``radio:``, ...) flatten to the
+dotted parameter names that the config dataclasses use (``world.seed``).
+
+A scenario NAME (``1800mhz-15pct``) is looked up as ``<NAME>.yaml`` in, in this order:
+
+1. the directory ``$SAR_UAV_CONFIG_DIR``, when set;
+2. the installed ``share/sar_tools/config`` of the ament index (after ``colcon build``);
+3. the repository's ``config/`` beside ``src/`` (when running from a checkout).
+
+A relative ``world.dem_path`` is taken relative to the scenario file's directory.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+from sar_core.errors import ConfigError
+from sar_core.params import from_flat
+from sar_core.world import WorldConfig
+
+T = TypeVar("T")
+
+CONFIG_DIR_ENV = "SAR_UAV_CONFIG_DIR"
+SHARE_PACKAGE = "sar_tools"
+PARAMS_KEY = "ros__parameters"
+SUFFIX = ".yaml"
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A loaded scenario: its flat parameters and the world config they define."""
+
+    name: str
+    path: Path
+    flat: dict[str, Any]
+    world: WorldConfig
+
+    def section(self, cls: type[T], prefix: str) -> T:
+        """The config dataclass ``cls`` built from the keys under ``prefix`` (e.g. ``"radio."``)."""
+        return from_flat(cls, self.flat, prefix)
+
+
+def config_dirs() -> list[Path]:
+    """Directories searched for scenario names, in order (only those that exist)."""
+    dirs: list[Path] = []
+    env_dir = os.environ.get(CONFIG_DIR_ENV)
+    if env_dir:
+        dirs.append(Path(env_dir))
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
+        try:
+            dirs.append(Path(get_package_share_directory(SHARE_PACKAGE)) / "config")
+        except (PackageNotFoundError, OSError, ValueError):
+            pass
+    except ImportError:
+        pass
+    repo_config = _repository_config_dir()
+    if repo_config is not None:
+        dirs.append(repo_config)
+    unique: list[Path] = []
+    for d in dirs:
+        if d.is_dir() and d.resolve() not in [u.resolve() for u in unique]:
+            unique.append(d)
+    return unique
+
+
+def _repository_config_dir() -> Path | None:
+    # Walk up from this file (through the symlinked install, to the source tree) to the
+    # directory that holds both src/ and config/.
+    for start in (Path(__file__).resolve(), Path(__file__).absolute()):
+        for parent in start.parents:
+            if (parent / "config").is_dir() and (parent / "src").is_dir():
+                return parent / "config"
+    return None
+
+
+def list_scenarios() -> list[str]:
+    """Names of every scenario found in the search directories, sorted."""
+    return sorted({p.stem for d in config_dirs() for p in d.glob("*" + SUFFIX)})
+
+
+def find_scenario(name_or_path: str | os.PathLike[str]) -> Path:
+    """The file of a scenario given by an existing path or by a name."""
+    path = Path(name_or_path)
+    if path.is_file():
+        return path
+    name = str(name_or_path)
+    if not (path.suffix or os.sep in name):
+        for d in config_dirs():
+            candidate = d / (name + SUFFIX)
+            if candidate.is_file():
+                return candidate
+    names = list_scenarios()
+    raise ConfigError(
+        "scenario", name,
+        ("one of " + ", ".join(names) if names else "a scenario name (none found)")
+        + " or the path of a scenario .yaml file",
+    )
+
+
+def parse_parameters(text: str, source: str) -> dict[str, Any]:
+    """Flat ``{"section.name": value}`` parameters of a ROS 2 parameter YAML text.
+
+    Every ``ros__parameters`` mapping found under the node keys (``/**``, ``node_name`` or a
+    nested namespace) is flattened; a key given two different values is refused.
+    """
+    try:
+        document = yaml.safe_load(text)
+    except yaml.YAMLError as error:
+        raise ConfigError("scenario", source, f"valid YAML ({_one_line(error)})") from error
+    sections: list[Mapping[str, Any]] = []
+    if isinstance(document, Mapping):
+        _collect_parameter_sections(document, sections)
+    if not sections:
+        raise ConfigError(
+            "scenario", source,
+            f"a ROS 2 parameter file: '/**:' (or a node name) holding '{PARAMS_KEY}:'",
+        )
+    flat: dict[str, Any] = {}
+    for section in sections:
+        for key, value in flatten(section).items():
+            if key in flat and flat[key] != value:
+                raise ConfigError(key, value, f"one value per scenario (also given {flat[key]!r})")
+            flat[key] = value
+    return flat
+
+
+def _collect_parameter_sections(node: Mapping[str, Any], out: list[Mapping[str, Any]]) -> None:
+    for key, value in node.items():
+        if not isinstance(value, Mapping):
+            continue
+        if key == PARAMS_KEY:
+            out.append(value)
+        else:
+            _collect_parameter_sections(value, out)
+
+
+def flatten(mapping: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested mappings to dotted keys: ``{"world": {"seed": 1}}`` -> ``{"world.seed": 1}``."""
+    flat: dict[str, Any] = {}
+    for key, value in mapping.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            flat.update(flatten(value, name + "."))
+        else:
+            flat[name] = value
+    return flat
+
+
+def load_scenario(name_or_path: str | os.PathLike[str]) -> Scenario:
+    """Load a scenario by name (see the module docstring for where it is looked up) or by path."""
+    path = find_scenario(name_or_path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as error:
+        raise ConfigError("scenario", str(path), f"a readable text file ({_one_line(error)})") from error
+    flat = parse_parameters(text, str(path))
+    dem_path = flat.get("world.dem_path")
+    if isinstance(dem_path, str) and dem_path and not Path(dem_path).is_absolute():
+        flat["world.dem_path"] = str((path.parent / dem_path).resolve())
+    return Scenario(name=path.stem, path=path, flat=flat, world=from_flat(WorldConfig, flat, "world."))
+
+
+def _one_line(error: BaseException) -> str:
+    return " ".join(str(error).split())

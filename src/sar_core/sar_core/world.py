@@ -1,0 +1,236 @@
+"""The mission world: terrain, obstacle columns, take-off cell and base-station site on the grid.
+
+Frame: ENU ``map`` (REP 103), metres, origin at the south-west ground corner of the region,
+z = 0 at the lowest point of the terrain. A cell is solid (``occupied``) when its centre lies
+below the terrain surface or below the top of an obstacle column standing on it.
+
+``build_world`` is a pure function of ``WorldConfig``: the same config gives a bit-identical
+world (see ``world_hash``). The seed feeds two independent child generators
+(``np.random.SeedSequence(seed).spawn(2)``), one for the terrain and one for the obstacles,
+so that changing the obstacle density or heights leaves the terrain as it was.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from sar_core.dem import relative_ground_m
+from sar_core.errors import ConfigError
+from sar_core.grid import Cell, Grid, GridConfig
+from sar_core.obstacles import place_obstacles
+from sar_core.params import spec, to_flat
+from sar_core.terrain import fractal_heightmap
+
+PREFIX = "world."
+SEED_MAX = 2**32 - 1
+
+
+@dataclass(frozen=True)
+class WorldConfig(GridConfig):
+    """Everything that defines a world; the grid fields (size, altitude, cell) come from GridConfig.
+
+    All fields are ROS parameters ``world.<name>``.
+    """
+
+    seed: int = spec(
+        1, "Seed of the terrain and obstacle generators (independent child streams)",
+        min_value=0, max_value=SEED_MAX,
+    )
+    terrain_relief_m: float = spec(
+        20.0, "Max - min height of the fractal terrain (0 = flat); unused with a DEM", "m",
+        min_value=0.0, max_value=10000.0,
+    )
+    terrain_roughness: float = spec(
+        0.3, "Roughness of the fractal terrain: 0 smooth hills .. 1 jagged (1 - Hurst exponent)",
+        min_value=0.0, max_value=1.0,
+    )
+    dem_path: str = spec(
+        "", "Elevation grid (.npy [x, y] or ESRI .asc) stretched onto the region; empty = fractal terrain",
+    )
+    obstacle_density: float = spec(
+        0.15, "Fraction of the ground columns (nx * ny) that carry an obstacle column",
+        min_value=0.0, max_value=0.6,
+    )
+    obstacle_min_height_m: float = spec(
+        10.0, "Lowest obstacle column above the ground", "m",
+        min_value=0.0, min_exclusive=True, max_value=10000.0,
+    )
+    obstacle_max_height_m: float = spec(
+        130.0, "Tallest obstacle column above the ground; above max_altitude_m it cannot be overflown", "m",
+        min_value=0.0, min_exclusive=True, max_value=10000.0,
+    )
+    takeoff_xy_m: list[float] = spec(
+        [50.0, 50.0], "Take-off point (x east, y north); its column carries no obstacle", "m",
+        min_value=0.0, length=2,
+    )
+    bs_xy_m: list[float] = spec(
+        [500.0, 500.0], "Base-station site (x east, y north); its column carries no obstacle", "m",
+        min_value=0.0, length=2,
+    )
+    bs_antenna_height_m: float = spec(
+        60.0, "Base-station antenna height above the ground at its site", "m",
+        min_value=0.0, min_exclusive=True, max_value=1000.0,
+    )
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            _check_type(f, getattr(self, f.name))
+        super().__post_init__()
+        if self.obstacle_min_height_m > self.obstacle_max_height_m:
+            raise ConfigError(
+                PREFIX + "obstacle_max_height_m", self.obstacle_max_height_m,
+                f"a number >= world.obstacle_min_height_m ({self.obstacle_min_height_m} m)",
+            )
+        for name in ("takeoff_xy_m", "bs_xy_m"):
+            x, y = getattr(self, name)
+            if not (x < self.size_x_m and y < self.size_y_m):
+                raise ConfigError(
+                    PREFIX + name, [x, y],
+                    f"x in [0, {self.size_x_m}) and y in [0, {self.size_y_m}) metres (inside the region)",
+                )
+            object.__setattr__(self, name, [float(x), float(y)])
+
+    @property
+    def grid_config(self) -> GridConfig:
+        """The grid part of this config, as a plain GridConfig."""
+        return GridConfig(**{f.name: getattr(self, f.name) for f in dataclasses.fields(GridConfig)})
+
+
+def _check_type(f: dataclasses.Field, value: object) -> None:
+    """Refuse values of the wrong kind (text for a number, a fractional seed, ...)."""
+    default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+    name = PREFIX + f.name
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ConfigError(name, value, "a text (file path), empty for none")
+    elif isinstance(default, bool) or isinstance(value, bool):
+        raise ConfigError(name, value, "a number, not true/false")
+    elif isinstance(default, int):
+        if not isinstance(value, int):
+            raise ConfigError(name, value, f"a whole number in [0, {SEED_MAX}]")
+    elif isinstance(default, list):
+        if not isinstance(value, (list, tuple)) or not all(_is_real(v) for v in value):
+            raise ConfigError(name, value, f"a list of {len(default)} finite numbers")
+    elif not _is_real(value):
+        raise ConfigError(name, value, "a finite number")
+
+
+def _is_real(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+@dataclass(frozen=True, eq=False)
+class World:
+    """A built world. Arrays are read-only; copy one to change it.
+
+    Attributes:
+        config: the config it was built from.
+        grid: index arithmetic of its grid.
+        ground_height_m: float64 [nx, ny], terrain surface height above z = 0 at each column centre, m.
+        occupied: bool [nx, ny, nz], True = solid (terrain or obstacle).
+        takeoff_cell: lowest free cell above the ground in the take-off column.
+        bs_position_m: float64 (3,), ENU position of the base-station antenna, m (may lie above
+            the flyable ceiling when the ground there is high).
+        obstacle_height_m: float64 [nx, ny], obstacle column height above the ground, 0 where
+            there is none; None for a world assembled by hand.
+    """
+
+    config: WorldConfig
+    grid: Grid
+    ground_height_m: npt.NDArray[np.float64]
+    occupied: npt.NDArray[np.bool_]
+    takeoff_cell: Cell
+    bs_position_m: npt.NDArray[np.float64]
+    obstacle_height_m: npt.NDArray[np.float64] | None = None
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return self.grid.shape
+
+    def is_free(self, cell: Cell) -> bool:
+        """True if ``cell`` is inside the grid and not solid."""
+        return self.grid.contains_cell(cell) and not bool(self.occupied[tuple(int(c) for c in cell)])
+
+
+def column_of(grid: Grid, xy_m: list[float]) -> tuple[int, int]:
+    """The (i, j) ground column holding a horizontal position."""
+    i, j, _ = grid.cell_of((xy_m[0], xy_m[1], 0.0))
+    return i, j
+
+
+def solid_below(grid: Grid, top_m: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
+    """bool [nx, ny, nz]: cells whose centre lies below the per-column height ``top_m`` [nx, ny]."""
+    nz = grid.shape[2]
+    centres_z_m = (np.arange(nz) + 0.5) * grid.cell_size_m
+    return centres_z_m[None, None, :] < top_m[:, :, None]
+
+
+def build_world(config: WorldConfig) -> World:
+    """Build the world of ``config``: deterministic and bit-identical for the same config.
+
+    Raises ConfigError for an unusable DEM or when the terrain at the take-off point
+    leaves no free cell below the ceiling.
+    """
+    grid = Grid(config.grid_config)
+    nx, ny, _ = grid.shape
+    terrain_seed, obstacle_seed = np.random.SeedSequence(config.seed).spawn(2)
+    if config.dem_path:
+        ground_m = relative_ground_m(config.dem_path, (nx, ny))
+    else:
+        ground_m = fractal_heightmap(
+            (nx, ny), config.terrain_relief_m, config.terrain_roughness,
+            np.random.default_rng(terrain_seed),
+        )
+    takeoff_ij = column_of(grid, config.takeoff_xy_m)
+    bs_ij = column_of(grid, config.bs_xy_m)
+    obstacle_m = place_obstacles(
+        (nx, ny), config.obstacle_density, config.obstacle_min_height_m,
+        config.obstacle_max_height_m, (takeoff_ij, bs_ij), np.random.default_rng(obstacle_seed),
+    )
+    occupied = solid_below(grid, ground_m + obstacle_m)
+    free_k = np.flatnonzero(~occupied[takeoff_ij])
+    if free_k.size == 0:
+        raise ConfigError(
+            PREFIX + "takeoff_xy_m", config.takeoff_xy_m,
+            f"a point whose ground lies below world.max_altitude_m ({config.max_altitude_m} m); "
+            f"the ground there is {ground_m[takeoff_ij]:.1f} m",
+        )
+    bs_position_m = np.array([*config.bs_xy_m, ground_m[bs_ij] + config.bs_antenna_height_m])
+    for array in (ground_m, occupied, obstacle_m, bs_position_m):
+        array.setflags(write=False)
+    return World(
+        config=config,
+        grid=grid,
+        ground_height_m=ground_m,
+        occupied=occupied,
+        takeoff_cell=(takeoff_ij[0], takeoff_ij[1], int(free_k[0])),
+        bs_position_m=bs_position_m,
+        obstacle_height_m=obstacle_m,
+    )
+
+
+def world_hash(world: World) -> str:
+    """sha256 hex digest of the world's config and of every array, bit for bit."""
+    digest = hashlib.sha256()
+    digest.update(json.dumps(to_flat(world.config, PREFIX), sort_keys=True).encode())
+    digest.update(json.dumps([int(c) for c in world.takeoff_cell]).encode())
+    arrays = {
+        "ground_height_m": world.ground_height_m,
+        "occupied": world.occupied,
+        "bs_position_m": world.bs_position_m,
+        "obstacle_height_m": world.obstacle_height_m,
+    }
+    for name, array in arrays.items():
+        digest.update(name.encode())
+        if array is not None:
+            contiguous = np.ascontiguousarray(array)
+            digest.update(f"{contiguous.dtype.str}{contiguous.shape}".encode())
+            digest.update(contiguous.tobytes())
+    return digest.hexdigest()
