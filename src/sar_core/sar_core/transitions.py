@@ -9,6 +9,7 @@ transition, and whether it ends the episode (a crash) is the agent's business.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import numpy as np
@@ -44,3 +45,14 @@ def build_transitions(
     own = np.arange(nx * ny * nz)[:, None]
     next_state = np.where(inside, flat_target, own).astype(np.int32)
     return next_state, ~inside
+
+
+@functools.lru_cache(maxsize=8)
+def cached_transitions(
+    shape: tuple[int, int, int], connectivity: int = 6
+) -> tuple[npt.NDArray[np.int32], npt.NDArray[np.bool_]]:
+    """``build_transitions`` memoised per (shape, connectivity); the arrays are read-only."""
+    next_state, off_grid = build_transitions(shape, connectivity)
+    next_state.setflags(write=False)
+    off_grid.setflags(write=False)
+    return next_state, off_grid
