@@ -1,1 +1,5 @@
-"""rclpy glue shared by the nodes: parameters declared from the core config dataclasses, QoS profiles, topic names and message encodings."""
+"""rclpy glue shared by the nodes.
+
+Parameters declared from the core config dataclasses, QoS profiles, topic names, message
+encodings and the common ``main``.
+"""
