@@ -1,0 +1,226 @@
+"""The arbiter's decision rule (paper Algorithm 3 and the safe mode), as tables of cases."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from sar_arbiter.decision import ArbiterConfig, ArbiterMode, Decision, Source, decide, opposite_action
+from sar_core.errors import ConfigError
+
+INF = math.inf
+PAPER = ArbiterConfig(mode="paper")
+SAFE = ArbiterConfig(mode="safe")  # margin 0.5, budget 20, tolerance 0.05, step cost 2
+T, F = True, False
+
+# Strategic row: +x (0) best, +y (2) nearly as good (also progress), +z (4) clearly worse.
+S = [10.0, 2.0, 9.8, 2.0, 5.0, 3.0]
+# Coverage row: +z (4) best by far, +x (0) worst.
+C = [-1.0, 0.0, 0.0, 0.0, 3.0, 0.0]
+C_ONLY_Z = [-1.0, -1.0, -1.0, -1.0, 3.0, -1.0]
+
+
+@pytest.mark.parametrize(
+    ("s_row", "c_row", "action", "source"),
+    [
+        # A1 == A2: take it.
+        ([5, 1, 0, 0, 0, 0], [3, 0, 0, 0, 0, 0], 0, Source.AGREE),
+        # A1 = 0, A2 = 1: Q1 = Qs(S,1) = 4 > Q2 = Qc(S,0) = 1 -> A2.
+        ([5, 4, 0, 0, 0, 0], [1, 3, 0, 0, 0, 0], 1, Source.COVERAGE),
+        # Q1 = Qs(S,1) = 0 < Q2 = Qc(S,0) = 2 -> A1.
+        ([5, 0, 0, 0, 0, 0], [2, 3, 0, 0, 0, 0], 0, Source.STRATEGIC),
+        # Q1 == Q2 = 2: not strictly greater -> A1.
+        ([5, 2, 0, 0, 0, 0], [2, 3, 0, 0, 0, 0], 0, Source.STRATEGIC),
+        # argmax ties take the lowest index: A1 = 0, A2 = 1; Q1 = 1 > Q2 = 0 -> A2.
+        ([1, 1, 0, 0, 0, 0], [0, 2, 2, 0, 0, 0], 1, Source.COVERAGE),
+        # Differently scaled tables: a large strategic table makes the paper rule follow coverage.
+        ([100, 90, 0, 0, 0, 0], [-5, 1, 0, 0, 0, 0], 1, Source.COVERAGE),
+        # ... and a large coverage table makes it follow the strategic agent.
+        ([1, 0.9, 0, 0, 0, 0], [50, 60, 0, 0, 0, 0], 0, Source.STRATEGIC),
+        # Negative rows.
+        ([-1, -2, -3, -4, -5, -6], [-9, -3, -9, -9, -9, -9], 1, Source.COVERAGE),
+        ([-1, -9, -3, -4, -5, -6], [-0.5, -3, -9, -9, -9, -0.2], 0, Source.STRATEGIC),
+        ([-1, -2, -3, -4, -5, -6], [-1.5, -3, -9, -9, -9, -9], 0, Source.AGREE),
+        (S, C, 4, Source.COVERAGE),       # Q1 = Qs(S,+z) = 5 > Q2 = Qc(S,+x) = -1
+        (S, None, 0, Source.FALLBACK),
+        (None, C, None, Source.HOLD),
+        (None, None, None, Source.HOLD),
+    ],
+)
+def test_paper_mode(s_row, c_row, action, source) -> None:
+    decision = decide(s_row, c_row, PAPER)
+    assert (decision.action, decision.source) == (action, source)
+    assert decision.extra_steps == 0
+
+
+def test_paper_mode_ignores_masks_and_budget() -> None:
+    decision = decide(
+        S, C, PAPER, blocked=[T, T, T, T, T, T], previous_action=5, extra_steps_used=10**6,
+        outage_next=[F] * 6, revisits=[T] * 6, distance_to_go=[INF] * 6,
+    )
+    assert (decision.action, decision.source) == (4, Source.COVERAGE)
+
+
+@pytest.mark.parametrize(
+    ("s_row", "c_row", "kwargs", "action", "source", "extra"),
+    [
+        # Detour to +z: gain 4 > 0.5, no progress (5 < 10 - 0.5) so 2 extra steps, budget 20.
+        (S, C, {}, 4, Source.COVERAGE, 2),
+        (S, C, {"extra_steps_used": 18}, 4, Source.COVERAGE, 2),
+        (S, C, {"extra_steps_used": 19}, 0, Source.STRATEGIC, 0),
+        (S, C, {"extra_steps_used": 25}, 0, Source.STRATEGIC, 0),
+        # Coverage prefers +y, which is progress too (9.8 >= 10 - 0.05*10): free even with no budget.
+        (S, [-1, 0, 3, 0, 0, 0], {"extra_steps_used": 20}, 2, Source.COVERAGE, 0),
+        # Hysteresis: a gain of exactly the margin keeps the strategic move; just above it detours.
+        (S, [0, 0, 0, 0, 0.5, 0], {}, 0, Source.STRATEGIC, 0),
+        (S, [0, 0, 0, 0, 0.5001, 0], {}, 4, Source.COVERAGE, 2),
+        # Both agree.
+        (S, [5, 0, 0, 0, 0, 0], {}, 0, Source.AGREE, 0),
+        # Never into a known obstacle: strategic favourite blocked -> next best strategic move.
+        (S, None, {"blocked": [T, F, F, F, F, F]}, 2, Source.FALLBACK, 0),
+        (S, [0, 0, 5, 0, 0, 0], {"blocked": [T, F, F, F, F, F]}, 2, Source.AGREE, 0),
+        # Coverage favourite blocked -> its next best, here the strategic move.
+        (S, C_ONLY_Z, {"blocked": [F, F, F, F, T, F]}, 0, Source.AGREE, 0),
+        # Coverage favourite excluded (undo, revisit) -> its next best that is allowed.
+        (S, [-1, 0.9, 0, 0, 3, 0], {"previous_action": 5}, 1, Source.COVERAGE, 2),
+        (S, [-1, 0.9, 0, 0, 3, 0], {"revisits": [F, F, F, F, T, F]}, 1, Source.COVERAGE, 2),
+        (S, [-1, 0.9, 0, 0, 3, 0], {"revisits": [F, T, T, T, T, T]}, 0, Source.STRATEGIC, 0),
+        (S, C_ONLY_Z, {"blocked": [T] * 6}, None, Source.HOLD, 0),
+        # No undo of the previous move by coverage: after -z (5), +z (4) is not a coverage option.
+        (S, C_ONLY_Z, {"previous_action": 5}, 0, Source.STRATEGIC, 0),
+        (S, C_ONLY_Z, {"previous_action": 4}, 4, Source.COVERAGE, 2),
+        # ... but the strategic agent may go back (after a detour up, the way back down).
+        ([0, 0, 0, 0, 0, 10], None, {"previous_action": 4}, 5, Source.FALLBACK, 0),
+        ([0, 0, 0, 0, 0, 10], [0, 0, 0, 0, 0, 3], {"previous_action": 4}, 5, Source.AGREE, 0),
+        # Recently visited cells are no coverage option.
+        (S, C_ONLY_Z, {"revisits": [F, F, F, F, T, F]}, 0, Source.STRATEGIC, 0),
+        # Outage knowledge: detour only away from a predicted outage into coverage.
+        (S, C, {"outage_next": [F, F, F, F, F, F]}, 0, Source.STRATEGIC, 0),
+        (S, C, {"outage_next": [T, F, F, F, T, F]}, 0, Source.STRATEGIC, 0),
+        (S, C, {"outage_next": [T, F, F, F, F, F]}, 4, Source.COVERAGE, 2),
+        # Exact distance-to-go replaces the estimate.
+        (S, C, {"distance_to_go": [4, 6, 4, 6, 6, 6]}, 4, Source.COVERAGE, 2),
+        (S, C, {"distance_to_go": [4, 6, 4, 6, 4, 6]}, 4, Source.COVERAGE, 0),
+        (S, C, {"distance_to_go": [4, 6, 4, 6, 10, 6]}, 4, Source.COVERAGE, 6),
+        (S, C, {"distance_to_go": [4, 6, 4, 6, 10, 6], "extra_steps_used": 15}, 0, Source.STRATEGIC, 0),
+        (S, C, {"distance_to_go": [4, 6, 4, 6, 6, 6], "extra_steps_used": 19}, 0, Source.STRATEGIC, 0),
+        # A move with no path to the goal is no coverage option.
+        (S, C_ONLY_Z, {"distance_to_go": [4, 6, 4, 6, INF, 6]}, 0, Source.STRATEGIC, 0),
+        # Strategic move without a path: the coverage move costs nothing extra.
+        (S, C, {"distance_to_go": [INF, 6, 4, 6, 6, 6]}, 4, Source.COVERAGE, 0),
+        (S, None, {}, 0, Source.FALLBACK, 0),
+        (None, C, {}, None, Source.HOLD, 0),
+    ],
+)
+def test_safe_mode(s_row, c_row, kwargs, action, source, extra) -> None:
+    decision = decide(s_row, c_row, SAFE, **kwargs)
+    assert (decision.action, decision.source, decision.extra_steps) == (action, source, extra)
+    assert decision.reason
+    assert decision.hold == (action is None)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "text"),
+    [
+        ({"blocked": [T, F, F, F, F, F]}, "strategic favourite is blocked"),
+        ({"extra_steps_used": 19}, "detour of 2 steps exceeds budget left 1"),
+        ({}, "coverage detour: gain 4, 2 extra steps"),
+    ],
+)
+def test_safe_mode_reasons(kwargs, text) -> None:
+    assert text in decide(S, C, SAFE, **kwargs).reason
+
+
+def test_safe_budget_zero_allows_only_progress_detours() -> None:
+    config = ArbiterConfig(mode="safe", detour_budget_steps=0)
+    assert decide(S, C, config).action == 0
+    assert decide(S, [-1, 0, 3, 0, 0, 0], config).action == 2
+
+
+def test_safe_mode_with_26_actions() -> None:
+    s_row, c_row = np.zeros(26), np.zeros(26)
+    s_row[10], c_row[10] = 1.0, 1.0
+    assert decide(s_row, c_row, SAFE) == Decision(10, Source.AGREE, "both agents chose this action")
+
+
+@pytest.mark.parametrize(
+    ("action", "n", "opposite"), [(0, 6, 1), (1, 6, 0), (2, 6, 3), (5, 6, 4), (4, 26, 5)]
+)
+def test_opposite_action(action, n, opposite) -> None:
+    assert opposite_action(action, n) == opposite
+
+
+def test_opposite_action_is_an_involution_for_26_moves() -> None:
+    assert [opposite_action(opposite_action(a, 26), 26) for a in range(26)] == list(range(26))
+
+
+def test_safe_mode_random_rows_never_blocked_never_undo_by_coverage() -> None:
+    rng = np.random.default_rng(7)
+    for _ in range(500):
+        s_row, c_row = rng.normal(size=6), rng.normal(size=6) * 3
+        blocked = rng.random(6) < 0.3
+        previous = int(rng.integers(6))
+        decision = decide(s_row, c_row, SAFE, blocked=blocked, previous_action=previous,
+                          extra_steps_used=int(rng.integers(25)))
+        if blocked.all():
+            assert decision.hold
+            continue
+        assert not blocked[decision.action]
+        if decision.source is Source.COVERAGE:
+            assert decision.action != opposite_action(previous, 6)
+
+
+def test_mode_enum() -> None:
+    assert PAPER.arbiter_mode is ArbiterMode.PAPER
+    assert SAFE.arbiter_mode is ArbiterMode.SAFE
+    assert ArbiterConfig().arbiter_mode is ArbiterMode.SAFE
+
+
+@pytest.mark.parametrize(
+    ("args", "kwargs", "field"),
+    [
+        ((S[:5], None), {}, "strategic_q"),
+        (([1, 2, 3, 4, 5, math.nan], None), {}, "strategic_q"),
+        (([[1] * 6], None), {}, "strategic_q"),
+        ((S, [0, 0, 0, 0, 0, math.inf]), {}, "coverage_q"),
+        ((S, [0] * 26), {}, "coverage_q"),
+        ((S, C), {"blocked": [1, 0, 0, 0, 0, 0]}, "blocked"),
+        ((S, C), {"blocked": [T, F]}, "blocked"),
+        ((S, C), {"revisits": [T] * 7}, "revisits"),
+        ((S, C), {"outage_next": [0.0] * 6}, "outage_next"),
+        ((S, C), {"previous_action": 6}, "previous_action"),
+        ((S, C), {"previous_action": -1}, "previous_action"),
+        ((S, C), {"previous_action": True}, "previous_action"),
+        ((S, C), {"previous_action": 1.0}, "previous_action"),
+        ((S, C), {"extra_steps_used": -1}, "extra_steps_used"),
+        ((S, C), {"extra_steps_used": 1.5}, "extra_steps_used"),
+        ((S, C), {"distance_to_go": [1, 2, 3, 4, 5, -1]}, "distance_to_go"),
+        ((S, C), {"distance_to_go": [1, 2, 3, 4, 5, math.nan]}, "distance_to_go"),
+        ((S, C), {"distance_to_go": [1, 2, 3]}, "distance_to_go"),
+    ],
+)
+def test_bad_inputs_are_refused(args, kwargs, field) -> None:
+    with pytest.raises(ConfigError) as info:
+        decide(*args, SAFE, **kwargs)
+    assert info.value.field == field
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"mode": "greedy"}, "arbiter.mode"),
+        ({"detour_budget_steps": -1}, "arbiter.detour_budget_steps"),
+        ({"detour_budget_steps": 2.5}, "arbiter.detour_budget_steps"),
+        ({"detour_budget_steps": True}, "arbiter.detour_budget_steps"),
+        ({"coverage_margin": -0.1}, "arbiter.coverage_margin"),
+        ({"coverage_margin": math.nan}, "arbiter.coverage_margin"),
+        ({"progress_tolerance": 1.5}, "arbiter.progress_tolerance"),
+        ({"detour_step_cost": 101}, "arbiter.detour_step_cost"),
+        ({"detour_step_cost": 1.0}, "arbiter.detour_step_cost"),
+    ],
+)
+def test_bad_config_is_refused(kwargs, field) -> None:
+    with pytest.raises(ConfigError) as info:
+        ArbiterConfig(**kwargs)
+    assert info.value.field == field
