@@ -131,6 +131,7 @@ def test_bad_observations_are_refused(cell, snr, field) -> None:
     [
         ((np.zeros((3, 3)), 10.0), "predicted_snr_db"),
         ((np.full((2, 2, 2), math.nan), 10.0), "predicted_snr_db"),
+        ((np.full((2, 2, 2), math.inf), 10.0), "predicted_snr_db"),
         ((np.zeros((2, 2, 2)), 0.0), "cell_size_m"),
         ((np.zeros((2, 2, 2)), math.nan), "cell_size_m"),
     ],
@@ -156,3 +157,16 @@ def test_bad_config_is_refused(kwargs, field) -> None:
     with pytest.raises(ConfigError) as info:
         RadioEstimateConfig(**kwargs)
     assert info.value.field == field
+
+
+def test_solid_cells_stay_nan_and_cannot_be_observed() -> None:
+    predicted = line(4, 1.0)
+    predicted[3, 0, 0] = math.nan
+    estimate = RadioMapEstimate(predicted, 10.0, CONFIG)
+    estimate.observe((2, 0, 0), 10.0)
+    assert math.isnan(estimate.snr_db[3, 0, 0])
+    assert np.all(np.isfinite(estimate.snr_db[:3, 0, 0]))
+    with pytest.raises(ConfigError, match="this one is solid") as info:
+        estimate.observe((3, 0, 0), 1.0)
+    assert info.value.field == "cell"
+    assert estimate.samples == 1

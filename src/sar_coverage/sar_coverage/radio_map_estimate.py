@@ -89,7 +89,8 @@ class RadioMapEstimate:
     """SNR belief over the grid, [nx, ny, nz] float64 in dB. Not thread-safe: lock around it.
 
     Args:
-        predicted_snr_db: the model's SNR map [nx, ny, nz], dB (e.g. ``RadioMap.snr_db``).
+        predicted_snr_db: the model's SNR map [nx, ny, nz], dB (e.g. ``RadioMap.snr_db``); NaN
+            marks cells without a prediction (solid cells), which stay NaN and cannot be observed.
         cell_size_m: edge of one grid cell, metres.
         config: the correction rule's parameters.
     """
@@ -104,8 +105,11 @@ class RadioMapEstimate:
         predicted = np.asarray(predicted_snr_db, dtype=np.float64)
         if predicted.ndim != 3 or predicted.size == 0:
             raise ConfigError("predicted_snr_db", list(predicted.shape), "a non-empty [nx, ny, nz] array")
-        if not np.all(np.isfinite(predicted)):
-            raise ConfigError("predicted_snr_db", "non-finite values", "finite SNR values in dB")
+        if np.any(np.isinf(predicted)) or np.all(np.isnan(predicted)):
+            raise ConfigError(
+                "predicted_snr_db", "infinite or only NaN values",
+                "finite SNR values in dB (NaN in solid cells)",
+            )
         if not (isinstance(cell_size_m, (int, float)) and math.isfinite(cell_size_m) and cell_size_m > 0):
             raise ConfigError("cell_size_m", cell_size_m, "a finite number > 0")
         self.predicted_db = predicted.copy()
@@ -164,12 +168,14 @@ class RadioMapEstimate:
     def observe(self, cell: Cell, snr_db: float) -> Update:
         """Take in one SNR measurement (dB) made in ``cell``; returns the box it changed.
 
-        Raises ConfigError for a cell outside the grid or a non-finite SNR.
+        Raises ConfigError for a cell outside the grid or without a prediction, or a non-finite SNR.
         """
         i, j, k = self.check_cell(cell)
         numeric = isinstance(snr_db, (int, float, np.floating, np.integer)) and not isinstance(snr_db, bool)
         if not numeric or not math.isfinite(float(snr_db)):
             raise ConfigError("snr_db", snr_db, "a finite SNR in dB")
+        if math.isnan(self.predicted_db[i, j, k]):
+            raise ConfigError("cell", (i, j, k), "a cell with a predicted SNR (this one is solid)")
         residual = float(snr_db) - float(self.predicted_db[i, j, k])
         near, kernel_part = self._kernel_boxes((i, j, k))
         changed = near
