@@ -22,3 +22,11 @@
       bs_antenna_height_m: 60.0    # base-station antenna height above the ground, m (paper: 60 m)
     radio:
       f_mhz: 900.0           # carrier frequency of the scenario's band, MHz
+      model: tr36777-uma-av   # TR 36.777 UMa-AV, LoS/NLoS from the geometric ray; paper mode: cost231-hata-clamped
+      snr_threshold_db: 10.0  # a free cell with SNR below this is a coverage hole
+      tx_power_dbm: 32.0      # base-station power per sector (calibrated, docs/radio.md)
+      bandwidth_mhz: 10.0     # LTE channel (50 resource blocks)
+      noise_figure_db: 9.0    # UAV receiver noise figure
+      bs_downtilt_deg: 6.0    # electrical downtilt of the three TR 38.901 sector elements
+      shadowing: true         # correlated log-normal shadowing with the model's sigma
+      seed: 0                 # seed of the shadowing field
