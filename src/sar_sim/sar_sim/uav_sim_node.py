@@ -1,0 +1,187 @@
+"""ROS node ``uav_sim``: the simulated UAV and base station over DDS (logic in ``sar_sim.uav_sim``).
+
+Builds the World and the RadioMap from the scenario parameters (``world.*``, ``radio.*``), then
+on every tick publishes ``/clock`` (if ``sim.publish_clock``), ``pose``, ``odom`` and ``link``,
+all with the same sim-time stamp, and ``status`` periodically and on every event. Flies toward
+the last accepted ``setpoint``; ``reset`` (std_srvs/Trigger) puts the UAV back at take-off.
+The ``sim.*`` parameters, including the channel change, can be changed at run time.
+
+The tick timer runs on the steady wall clock, never on ROS time: this node is the source of
+sim time, so it must not wait on its own ``/clock`` even when started with ``use_sim_time``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sar_core.radio_map import RadioConfig, compute_radio_map, measure
+from sar_core.world import WorldConfig, build_world
+from sar_ros.encoding import (
+    encode_link,
+    encode_odometry,
+    encode_pose,
+    encode_status,
+    ns_to_stamp,
+    pose_refusal_reason,
+    position_of,
+)
+from sar_ros.node_main import run_node
+from sar_ros.parameters import ConfigParameters, ConfigSection
+from sar_ros.qos import CLOCK_QOS, COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from sar_ros import topics
+from sar_sim.uav_sim import PREFIX, SimConfig, UavSim, UavState, apply_channel_change
+
+
+def _rounded(values: np.ndarray | None, digits: int = 3) -> list[float] | None:
+    return None if values is None else [round(float(v), digits) for v in values]
+
+
+class UavSimNode(Node):
+    NODE_NAME = "uav_sim"
+
+    def __init__(self) -> None:
+        super().__init__(self.NODE_NAME)
+        self.params = ConfigParameters(self, [
+            # The world and the radio map are built once at start: changing them would need a
+            # restart, so rclpy refuses it; the run-time channel change is in sim.*.
+            ConfigSection(WorldConfig, "world.", read_only=True),
+            ConfigSection(RadioConfig, "radio.", read_only=True),
+            ConfigSection(SimConfig, PREFIX),
+        ])
+        config = self.params.get(SimConfig)
+        world = build_world(self.params.get(WorldConfig))
+        self.radio_map = compute_radio_map(world, self.params.get(RadioConfig))
+        self.sim = UavSim(world, config)
+        self.rng = np.random.default_rng(config.seed)
+        self.setpoints_accepted = 0
+        self.setpoints_refused = 0
+        self.last_refusal = ""
+        self._wall_mark = (time.monotonic(), 0)
+
+        self.clock_pub = self.create_publisher(ClockMsg, topics.CLOCK, CLOCK_QOS)
+        self.pose_pub = self.create_publisher(PoseStamped, topics.POSE, SENSOR_QOS)
+        self.odom_pub = self.create_publisher(Odometry, topics.ODOM, SENSOR_QOS)
+        self.link_pub = self.create_publisher(JointState, topics.LINK, SENSOR_QOS)
+        self.status_pub = self.create_publisher(DiagnosticArray, topics.STATUS, LATCHED_QOS)
+        self.create_subscription(PoseStamped, topics.SETPOINT, self._on_setpoint, COMMAND_QOS)
+        self.create_service(Trigger, topics.RESET_SERVICE, self._on_reset)
+        self.params.add_listener(self._on_sim_config)
+        self.timer = self.create_timer(
+            config.wall_period_s, self._on_tick, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
+        self.get_logger().info(
+            f"world {world.shape} built, take-off cell {world.takeoff_cell}; "
+            f"{config.pose_rate_hz:g} Hz sim time at speed factor {config.speed_factor:g}"
+        )
+        self._publish_status()
+
+    # --- callbacks --------------------------------------------------------------------------
+
+    def _on_tick(self) -> None:
+        result = self.sim.step()
+        stamp = ns_to_stamp(self.sim.now_ns)
+        if self.sim.config.publish_clock:
+            self.clock_pub.publish(ClockMsg(clock=stamp))
+        position = self.sim.position_m
+        self.pose_pub.publish(encode_pose(stamp, position))
+        self.odom_pub.publish(encode_odometry(stamp, position, self.sim.velocity_mps))
+        snr_db, rsrp_dbm = self._measure_link(position)
+        # Inside a solid cell (after a crash) the radio model has no value: no link sample.
+        if math.isfinite(snr_db) and math.isfinite(rsrp_dbm):
+            self.link_pub.publish(encode_link(stamp, snr_db, rsrp_dbm))
+        if result.crashed_now:
+            self.get_logger().error(
+                f"crash: entered occupied cell {self.sim.crash_cell} at {_rounded(position)} m"
+            )
+            self._publish_status()
+        elif self.sim.ticks % self.sim.config.status_every_ticks == 0:
+            self._publish_status()
+
+    def _on_setpoint(self, msg: PoseStamped) -> None:
+        reason = pose_refusal_reason(msg, self.sim.world.grid)
+        if reason is None and self.sim.state is UavState.CRASHED:
+            reason = f"the UAV crashed in cell {self.sim.crash_cell}; call the reset service first"
+        if reason is not None:
+            self.setpoints_refused += 1
+            self.last_refusal = reason
+            self.get_logger().warning(f"setpoint refused: {reason}")
+            self._publish_status()
+            return
+        self.setpoints_accepted += 1
+        self.sim.set_setpoint(position_of(msg))
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self.sim.reset()
+        self.get_logger().info(f"reset: back at take-off cell {self.sim.world.takeoff_cell}")
+        self._publish_status()
+        response.success = True
+        response.message = f"at take-off cell {list(self.sim.world.takeoff_cell)}"
+        return response
+
+    def _on_sim_config(self, config: SimConfig) -> None:
+        if config.seed != self.sim.config.seed:
+            self.rng = np.random.default_rng(config.seed)
+        self.sim.config = config
+        self.timer.timer_period_ns = round(config.wall_period_s * 1e9)
+        self._wall_mark = (time.monotonic(), self.sim.now_ns)
+        self._publish_status()
+
+    # --- helpers ----------------------------------------------------------------------------
+
+    def _measure_link(self, position: np.ndarray) -> tuple[float, float]:
+        snr_db, rsrp_dbm = measure(self.radio_map, position, self.rng)
+        changed_snr, changed_rsrp = apply_channel_change(
+            snr_db, rsrp_dbm, position, self.sim.config.channel_change
+        )
+        return float(changed_snr), float(changed_rsrp)
+
+    def _real_time_factor(self) -> float:
+        """Sim seconds per wall second since the last status (or config change)."""
+        wall_s, sim_ns = self._wall_mark
+        now_wall_s = time.monotonic()
+        self._wall_mark = (now_wall_s, self.sim.now_ns)
+        elapsed_s = now_wall_s - wall_s
+        return round((self.sim.now_ns - sim_ns) / 1e9 / elapsed_s, 2) if elapsed_s > 0.0 else 0.0
+
+    def _publish_status(self) -> None:
+        sim, config = self.sim, self.sim.config
+        change = config.channel_change
+        values = {
+            "state": sim.state.value,
+            "crashed": sim.state is UavState.CRASHED,
+            "crash_cell": list(sim.crash_cell) if sim.crash_cell is not None else None,
+            "position_m": _rounded(sim.position_m),
+            "cell": list(sim.cell),
+            "setpoint_m": _rounded(sim.setpoint_m),
+            "sim_time_s": sim.now_ns / 1e9,
+            "distance_flown_m": round(sim.distance_flown_m, 3),
+            "setpoints_accepted": self.setpoints_accepted,
+            "setpoints_refused": self.setpoints_refused,
+            "last_refusal_reason": self.last_refusal,
+            "channel_change": change.active,
+            "bs_power_drop_db": change.bs_power_drop_db,
+            "interference_xy_m": list(change.interference_xy_m),
+            "interference_radius_m": change.interference_radius_m,
+            "interference_db": change.interference_db,
+            "speed_factor": config.speed_factor,
+            "real_time_factor": self._real_time_factor(),
+        }
+        level = DiagnosticStatus.ERROR if sim.state is UavState.CRASHED else DiagnosticStatus.OK
+        self.status_pub.publish(
+            encode_status(ns_to_stamp(sim.now_ns), self.get_name(), values, level, sim.state.value)
+        )
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(UavSimNode, args)
