@@ -1,0 +1,95 @@
+"""Prioritized sweeping: model-based Bellman backups that propagate a reward change through Q.
+
+When the coverage agent's belief of a cell flips between covered and outage, the reward of
+every move into that cell changes. Rather than rerunning Q-learning episodes, the agent
+backs up the affected states with the known deterministic model::
+
+    Q(s, a) <- reward[s, a] + gamma * max_b Q(next_state[s, a], b)
+
+(Eq. 1 with alpha = 1 and the expectation taken exactly, which is exact for deterministic
+moves; there are no terminal transitions in the coverage MDP). States are processed in
+order of their Bellman error, largest first; when a state's values move by more than
+``tolerance``, its predecessors are queued with priority ``gamma * change``. A state is
+queued at most once at a time. The kernel stops after ``max_backups`` backups and leaves
+the states still queued in ``queued``, so that the caller can resume in the next time slice.
+"""
+
+from __future__ import annotations
+
+import heapq
+
+import numba
+import numpy as np
+import numpy.typing as npt
+
+
+def predecessor_index(
+    next_state: npt.NDArray[np.int32], source_ok: npt.NDArray[np.bool_]
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    """CSR of the moves into each state: ``pairs[ptr[t]:ptr[t+1]]`` are the flat (s * A + a)
+    indices with ``next_state[s, a] == t`` and ``source_ok[s]`` (e.g. s is a free cell)."""
+    n_states, n_actions = next_state.shape
+    flat_target = next_state.ravel().astype(np.int64)
+    pair = np.arange(flat_target.size, dtype=np.int64)
+    keep = np.repeat(source_ok, n_actions)
+    flat_target, pair = flat_target[keep], pair[keep]
+    order = np.argsort(flat_target, kind="stable")
+    ptr = np.searchsorted(flat_target[order], np.arange(n_states + 1)).astype(np.int64)
+    return ptr, pair[order]
+
+
+@numba.njit(cache=True)
+def _bellman_error(q, next_state, reward, gamma, s):
+    n_actions = q.shape[1]
+    worst = 0.0
+    for a in range(n_actions):
+        t = next_state[s, a]
+        best = q[t, 0]
+        for b in range(1, n_actions):
+            if q[t, b] > best:
+                best = q[t, b]
+        err = abs(reward[s, a] + gamma * best - q[s, a])
+        if err > worst:
+            worst = err
+    return worst
+
+
+@numba.njit(cache=True)
+def sweep(q, next_state, reward, gamma, tolerance, pred_ptr, pred_pair, queued, max_backups):
+    """Run at most ``max_backups`` prioritized backups on ``q`` (float32 [S, A], in place).
+
+    ``queued`` (bool [S], in/out) holds the states to process on entry and those left on exit.
+    Returns ``(backups, largest_change)``.
+    """
+    n_actions = q.shape[1]
+    heap = [(0.0, np.int64(0))]
+    heap.pop()
+    for s in np.flatnonzero(queued):
+        heapq.heappush(heap, (-_bellman_error(q, next_state, reward, gamma, s), np.int64(s)))
+    backups = 0
+    largest = 0.0
+    while len(heap) > 0 and backups < max_backups:
+        _, s = heapq.heappop(heap)
+        queued[s] = False
+        backups += 1
+        change = 0.0
+        for a in range(n_actions):
+            t = next_state[s, a]
+            best = q[t, 0]
+            for b in range(1, n_actions):
+                if q[t, b] > best:
+                    best = q[t, b]
+            new = np.float32(reward[s, a] + gamma * best)
+            d = abs(new - q[s, a])
+            if d > change:
+                change = d
+            q[s, a] = new
+        if change > largest:
+            largest = change
+        if change > tolerance:
+            for k in range(pred_ptr[s], pred_ptr[s + 1]):
+                p = pred_pair[k] // n_actions
+                if not queued[p]:
+                    queued[p] = True
+                    heapq.heappush(heap, (-gamma * change, p))
+    return backups, largest
