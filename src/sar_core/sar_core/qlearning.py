@@ -14,17 +14,15 @@ Greedy ties are broken uniformly at random. An episode ends on a terminal transi
 pays ``goal_reward`` instead of ``reward[s, a]``), or after ``max_steps`` steps; the step
 cap is a time limit, not a terminal state, so the last step still bootstraps.
 
-Reproducibility: the compiled kernel seeds numba's own Mersenne Twister (one per thread,
-separate from NumPy's generators) with ``seed`` on entry, so its random stream depends on
-the seed alone, not on earlier calls. That generator is MT19937 seeded like NumPy's legacy
-``RandomState(seed)`` and builds doubles the same way, and the kernel draws nothing but
-uniform doubles in [0, 1), so ``plain_python_run_episodes`` replays the identical stream
-from a ``RandomState`` and gives a bit-identical Q-table (tests check this).
+Reproducibility: the kernel owns its random stream, a SplitMix64 counter started from
+``seed`` on every call (see the kernel section), so the stream depends on the seed alone:
+not on NumPy's global state, on earlier calls or on the thread. Every draw is a uniform
+double; ``plain_python_run_episodes`` computes the same draws and leaves a bit-identical
+Q-table (tests check this).
 """
 
 from __future__ import annotations
 
-from array import array
 from dataclasses import dataclass
 from enum import IntEnum
 from typing import ClassVar
@@ -111,51 +109,94 @@ def epsilon_at(start: float, floor: float, decay: float, episode: int) -> float:
 
 
 # ----------------------------------------------------------------------------- kernel
+#
+# Random stream: SplitMix64 (Steele, Lea and Flood, OOPSLA 2014) in counter form. Draw i
+# (i = 1, 2, ...) of seed k is mix(k + i * GOLDEN), a pure function of (k, i), turned into
+# a double in [0, 1) from its top 53 bits. Inline in the kernel it costs about 1 ns, against
+# about 8 ns (and a lost register state around every call) for numba's np.random; and
+# because draw i needs no earlier draw, NumPy computes the same stream vectorised for the
+# plain-Python reference.
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_MIX1 = np.uint64(0xBF58476D1CE4E5B9)
+_MIX2 = np.uint64(0x94D049BB133111EB)
+_TO_UNIT = 1.0 / 9007199254740992.0  # 2**-53
 
 
 @numba.njit(cache=True, inline="always")
-def _uniform_index(n: int) -> int:
-    """A uniform integer in [0, n) from one uniform double (the only draw the kernel makes)."""
-    k = int(np.random.random() * n)  # noqa: NPY002 (numba's seeded per-thread generator)
+def _unit(counter: np.uint64) -> float:
+    """The uniform double in [0, 1) of SplitMix64 state ``counter``."""
+    z = counter
+    z = (z ^ (z >> np.uint64(30))) * _MIX1
+    z = (z ^ (z >> np.uint64(27))) * _MIX2
+    z = z ^ (z >> np.uint64(31))
+    return np.float64(z >> np.uint64(11)) * _TO_UNIT
+
+
+def splitmix_uniforms(seed: int, first: int, count: int) -> npt.NDArray[np.float64]:
+    """Draws ``first`` .. ``first + count - 1`` (1-based) of the kernel's stream for ``seed``."""
+    with np.errstate(over="ignore"):
+        z = np.uint64(seed) + np.arange(first, first + count, dtype=np.uint64) * _GOLDEN
+        z = (z ^ (z >> np.uint64(30))) * _MIX1
+        z = (z ^ (z >> np.uint64(27))) * _MIX2
+        z = z ^ (z >> np.uint64(31))
+    return (z >> np.uint64(11)).astype(np.float64) * _TO_UNIT
+
+
+@numba.njit(cache=True, inline="always")
+def _index(u: float, n: int) -> int:
+    """Uniform integer in [0, n) from a uniform double ``u`` in [0, 1)."""
+    k = int(u * n)
     return k if k < n else n - 1
 
 
-@numba.njit(cache=True)
-def _greedy(q: np.ndarray, s: int) -> int:
-    """argmax_a q[s, a], ties broken uniformly at random (one draw only when tied)."""
+@numba.njit(cache=True, inline="always")
+def _row_max(q: np.ndarray, s: int) -> tuple[float, int, int]:
+    """(max, number of actions attaining it, first action attaining it) of row ``s``.
+
+    Written without data-dependent branches (the compiler emits max/select instructions):
+    on a random walk the comparisons are unpredictable, and a mispredicted branch costs
+    more than the rest of the update. The six-action case is unrolled as a tree.
+    """
     n_actions = q.shape[1]
+    if n_actions == 6:
+        q0, q1, q2, q3, q4, q5 = q[s, 0], q[s, 1], q[s, 2], q[s, 3], q[s, 4], q[s, 5]
+        best = max(max(max(q0, q1), max(q2, q3)), max(q4, q5))
+        t0, t1, t2, t3, t4, t5 = q0 == best, q1 == best, q2 == best, q3 == best, q4 == best, q5 == best
+        count = np.int64(t0) + np.int64(t1) + np.int64(t2) + np.int64(t3) + np.int64(t4) + np.int64(t5)
+        first = 0 if t0 else (1 if t1 else (2 if t2 else (3 if t3 else (4 if t4 else 5))))
+        return best, count, first
     best = q[s, 0]
-    count = 1
     for a in range(1, n_actions):
-        v = q[s, a]
-        if v > best:
-            best = v
-            count = 1
-        elif v == best:
-            count += 1
-    if count == 1:
-        for a in range(n_actions):
-            if q[s, a] == best:
-                return a
-    pick = _uniform_index(count)
-    for a in range(n_actions):
+        best = max(best, q[s, a])
+    count = 0
+    first = n_actions
+    for a in range(n_actions - 1, -1, -1):
+        tied = q[s, a] == best
+        count += tied
+        first = a if tied else first
+    return best, count, first
+
+
+@numba.njit(cache=True, inline="always")
+def _nth_tied(q: np.ndarray, s: int, best: float, pick: int) -> int:
+    """The ``pick``-th (0-based) action of row ``s`` whose value is ``best``."""
+    for a in range(q.shape[1]):
         if q[s, a] == best:
             if pick == 0:
                 return a
             pick -= 1
-    return n_actions - 1  # unreachable: the loop always returns
+    return q.shape[1] - 1  # unreachable when pick < number of tied actions
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _run_kernel(
     q, next_state, reward, terminal, start_states, goal_states, goal_reward,
     alpha, gamma, eps_start, eps_floor, eps_decay, episode_offset, max_steps, seed,
     returns, steps, ends, epsilons,
 ):
-    # Inside njit these calls drive numba's own per-thread MT19937, not NumPy's global
-    # state; seeding it on entry makes the stream a function of ``seed`` only.
-    np.random.seed(seed)  # noqa: NPY002
     n_actions = q.shape[1]
+    counter = np.uint64(seed)
     total = 0
     for e in range(start_states.shape[0]):
         eps = max(eps_floor, eps_start * eps_decay ** np.float64(episode_offset + e))
@@ -165,11 +206,30 @@ def _run_kernel(
         ret = 0.0
         end = 2
         t = 0
+        # The bootstrap of one step scans the row of the next state, which is the row the
+        # next greedy choice needs: keep its (max, count, argmax) unless that row changed.
+        cached = False
+        best = np.float32(0.0)
+        count = 0
+        first = 0
         while t < max_steps:
-            if eps > 0.0 and np.random.random() < eps:  # noqa: NPY002
-                a = _uniform_index(n_actions)
+            explore = False
+            u = 0.0
+            if eps > 0.0:
+                counter += _GOLDEN
+                u = _unit(counter)
+                explore = u < eps
+            if explore:
+                # Given u < eps, u / eps is uniform in [0, 1): one draw picks both.
+                a = _index(u / eps, n_actions)
             else:
-                a = _greedy(q, s)
+                if not cached:
+                    best, count, first = _row_max(q, s)
+                if count == 1:
+                    a = first
+                else:
+                    counter += _GOLDEN
+                    a = _nth_tied(q, s, best, _index(_unit(counter), count))
             s2 = next_state[s, a]
             t += 1
             if s2 == goal:
@@ -183,15 +243,13 @@ def _run_kernel(
                     end = 1
             target = r
             if not done:
-                best = q[s2, 0]
-                for b in range(1, n_actions):
-                    if q[s2, b] > best:
-                        best = q[s2, b]
+                best, count, first = _row_max(q, s2)
                 target = r + gamma * best
             q[s, a] = q[s, a] + alpha * (target - q[s, a])
             ret += r
             if done:
                 break
+            cached = s2 != s  # staying put (off-grid move) just changed that row
             s = s2
         returns[e] = ret
         steps[e] = t
@@ -279,6 +337,29 @@ def run_episodes(
     return EpisodeStats(returns=returns, steps=steps, ends=ends, epsilon=epsilons, updates=int(total))
 
 
+class _BlockStream:
+    """The kernel's random stream for Python code, fetched from ``splitmix_uniforms`` in blocks."""
+
+    def __init__(self, seed: int, block: int = 4096) -> None:
+        self._seed, self._block = int(seed), block
+        self._values: list[float] = []
+        self._next = 0  # position in _values
+        self._fetched = 0  # draws fetched so far
+
+    def uniform(self) -> float:
+        if self._next == len(self._values):
+            self._values = splitmix_uniforms(self._seed, self._fetched + 1, self._block).tolist()
+            self._fetched += self._block
+            self._next = 0
+        self._next += 1
+        return self._values[self._next - 1]
+
+
+def _index_py(u: float, n: int) -> int:
+    k = int(u * n)
+    return k if k < n else n - 1
+
+
 def plain_python_run_episodes(
     q: npt.NDArray[np.float32],
     next_state: npt.NDArray[np.int32],
@@ -292,75 +373,50 @@ def plain_python_run_episodes(
     episode_offset: int = 0,
     seed: int | None = None,
 ) -> EpisodeStats:
-    """The same algorithm as ``run_episodes`` in plain Python: the reference and the baseline.
+    """``run_episodes`` written as a plain Python loop over the same NumPy arrays.
 
-    It works on Python lists and a float32 ``array.array`` (stdlib containers, which are
-    faster from Python than NumPy element access) and replays the kernel's random stream
-    from ``numpy.random.RandomState(seed)``, drawn in blocks. Given the same inputs it
-    leaves the same float32 Q-table as the compiled engine, bit for bit.
+    This is the reference the compiled engine is checked against (same inputs, same random
+    stream: a bit-identical Q-table) and the interpreted baseline of the speed benchmark.
+    Arithmetic is done on Python floats (float64), as in the kernel, and rounded to float32
+    when stored.
     """
     _check_tables(q, next_state, reward, terminal, start_states, goal_states)
-    seed = config.seed if seed is None else seed
-    stream = np.random.RandomState(int(seed))
-    block: list[float] = []
-    cursor = [0]
-
-    def uniform() -> float:
-        if cursor[0] == len(block):
-            block[:] = stream.random_sample(4096).tolist()
-            cursor[0] = 0
-        cursor[0] += 1
-        return block[cursor[0] - 1]
-
-    def uniform_index(n: int) -> int:
-        k = int(uniform() * n)
-        return k if k < n else n - 1
-
-    n_states, n_actions = q.shape
-    qf = array("f", q.ravel().tobytes())
-    nxt = next_state.tolist()
-    rew = reward.tolist()
-    term = terminal.tolist()
+    stream = _BlockStream(config.seed if seed is None else seed)
     alpha, gamma = float(config.alpha), float(config.gamma)
+    n_actions = q.shape[1]
     n = start_states.shape[0]
-    returns, steps, ends, epsilons = [0.0] * n, [0] * n, [0] * n, [0.0] * n
+    returns = np.zeros(n, dtype=np.float64)
+    steps = np.zeros(n, dtype=np.int32)
+    ends = np.zeros(n, dtype=np.int8)
+    epsilons = np.zeros(n, dtype=np.float64)
     for e in range(n):
         eps = epsilon_at(config.epsilon_start, config.epsilon_floor, config.epsilon_decay, episode_offset + e)
         epsilons[e] = eps
         s, goal = int(start_states[e]), int(goal_states[e])
         ret, end, t = 0.0, EpisodeEnd.STEP_CAP, 0
         while t < config.max_steps:
-            base = s * n_actions
-            if eps > 0.0 and uniform() < eps:
-                a = uniform_index(n_actions)
+            u = stream.uniform() if eps > 0.0 else 1.0
+            if u < eps:
+                a = _index_py(u / eps, n_actions)
             else:
-                row = qf[base:base + n_actions]
-                best = max(row)
-                tied = [b for b in range(n_actions) if row[b] == best]
-                a = tied[0] if len(tied) == 1 else tied[uniform_index(len(tied))]
-            s2 = nxt[s][a]
+                tied = np.flatnonzero(q[s] == q[s].max())
+                a = int(tied[0]) if tied.size == 1 else int(tied[_index_py(stream.uniform(), tied.size)])
+            s2 = int(next_state[s, a])
             t += 1
             if s2 == goal:
                 r, done, end = float(goal_reward), True, EpisodeEnd.GOAL
             else:
-                r, done = rew[s][a], term[s][a]
+                r, done = float(reward[s, a]), bool(terminal[s, a])
                 if done:
                     end = EpisodeEnd.TERMINAL
-            target = r
-            if not done:
-                target = r + gamma * max(qf[s2 * n_actions:(s2 + 1) * n_actions])
-            qf[base + a] = qf[base + a] + alpha * (target - qf[base + a])
+            target = r if done else r + gamma * float(q[s2].max())
+            q[s, a] = float(q[s, a]) + alpha * (target - float(q[s, a]))
             ret += r
             if done:
                 break
             s = s2
-        returns[e], steps[e], ends[e] = ret, t, int(end)
-    q[...] = np.frombuffer(qf, dtype=np.float32).reshape(n_states, n_actions)
-    return EpisodeStats(
-        returns=np.array(returns, dtype=np.float64), steps=np.array(steps, dtype=np.int32),
-        ends=np.array(ends, dtype=np.int8), epsilon=np.array(epsilons, dtype=np.float64),
-        updates=int(sum(steps)),
-    )
+        returns[e], steps[e], ends[e] = ret, t, end
+    return EpisodeStats(returns=returns, steps=steps, ends=ends, epsilon=epsilons, updates=int(steps.sum()))
 
 
 def greedy_action(q_row: npt.NDArray[np.floating], rng: np.random.Generator) -> int:

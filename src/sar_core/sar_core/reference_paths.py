@@ -176,3 +176,42 @@ def path_length_m(path: Sequence[Sequence[int]], cell_size_m: float) -> float:
 def outage_count(path: Sequence[Sequence[int]], outage: npt.NDArray[np.bool_]) -> int:
     """Number of outage cells entered along ``path`` (the start cell not counted)."""
     return int(sum(bool(outage[tuple(c)]) for c in path[1:]))
+
+
+@numba.njit(cache=True)
+def _component(next_state, off_grid, blocked, start):
+    # Breadth-first flood fill; each state enters the queue at most once.
+    n_states, n_actions = next_state.shape
+    reached = np.zeros(n_states, dtype=np.bool_)
+    queue = np.empty(n_states, dtype=np.int64)
+    reached[start] = True
+    queue[0] = start
+    head, tail = 0, 1
+    while head < tail:
+        s = queue[head]
+        head += 1
+        for a in range(n_actions):
+            s2 = next_state[s, a]
+            if not off_grid[s, a] and not blocked[s2] and not reached[s2]:
+                reached[s2] = True
+                queue[tail] = s2
+                tail += 1
+    return reached
+
+
+def free_component(
+    occupied: npt.NDArray[np.bool_], cell: Sequence[int], connectivity: int = 6
+) -> npt.NDArray[np.bool_]:
+    """bool [nx, ny, nz]: the free cells connected to the free ``cell`` by moves of the action set.
+
+    Moves are symmetric, so this is both "reachable from" and "can reach" ``cell``.
+    """
+    if not (isinstance(occupied, np.ndarray) and occupied.dtype == np.bool_ and occupied.ndim == 3):
+        raise ConfigError("occupied", getattr(occupied, "shape", type(occupied)), "a bool array [nx, ny, nz]")
+    check_connectivity(connectivity)
+    c = _check_cell("cell", cell, occupied.shape, occupied)
+    next_state, off_grid = cached_transitions(tuple(occupied.shape), connectivity)
+    nx, ny, nz = occupied.shape
+    start = (c[0] * ny + c[1]) * nz + c[2]
+    reached = _component(next_state, off_grid, np.ascontiguousarray(occupied).ravel(), start)
+    return reached.reshape(occupied.shape)

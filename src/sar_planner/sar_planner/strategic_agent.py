@@ -1,0 +1,325 @@
+"""Strategic Planning Agent (the paper's Algorithm 1), goal-conditioned: one Q-table per destination.
+
+The paper trains one position-only Q-table while the destination changes from episode to
+episode. A table indexed by position alone holds one action per cell, so it can only
+encode the way to one destination: trained on many, it averages incompatible targets and
+serves none of them. Here each destination gets its own table, trained on demand (about
+a second on the default grid) and cacheable on disk by the Q-table store.
+
+Action Space
+    The six axis moves of ``sar_core.actions`` (26 with ``strategic.connectivity: 26``).
+
+Observation Space
+    The flat index of the UAV's cell (``Grid.flat_index``); the goal is fixed per table.
+
+Reward (defaults; all are ``strategic.*`` parameters)
+    * ``reward_closer`` (+1) when the move decreases the Euclidean distance to the goal;
+    * ``penalty_farther`` (-2) otherwise (a move that keeps or increases the distance);
+    * ``off_grid_penalty`` (-5) instead, for a move out of the region (the UAV stays put);
+    * ``crash_penalty`` (-100), terminal, for entering an occupied cell;
+    * ``arrival_reward`` (+100), terminal, for entering the goal.
+    With 6-connectivity every move changes the L1 distance by one and decreases the
+    Euclidean distance exactly when it decreases the L1 distance, so a path of L moves from
+    L1 distance D earns ``(D + m) * reward_closer + m * penalty_farther`` with
+    ``m = (L - D) / 2`` away-moves: with ``penalty_farther < -reward_closer`` and gamma near 1
+    the best path is a shortest one.
+
+Episode End
+    Arrival or crash (terminal), or ``strategic.max_steps`` moves (a time limit).
+
+Training (tuned defaults; ``StrategicConfig.paper()`` gives the paper's set-up)
+    * exploring starts: ``1 - takeoff_start_fraction`` of the episodes start in a random
+      free cell connected to the goal, the rest at the take-off cell;
+    * ``q_init: heuristic``: Q starts at the return of the obstacle-free shortest path
+      (known from the goal's position alone, not from the obstacles), an optimistic value
+      that steers the greedy choice towards unexplored short-cuts until Eq. 1 corrects it;
+    * alpha 1 (the transitions and rewards are deterministic, so a full step is exact),
+      gamma 0.99.
+    Every update is Eq. 1 (``sar_core.qlearning``); nothing else writes the table.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+from typing import ClassVar
+
+import numpy as np
+import numpy.typing as npt
+from sar_core.actions import check_connectivity
+from sar_core.errors import ConfigError
+from sar_core.grid import Cell, Grid, GridConfig
+from sar_core.params import spec
+from sar_core.qlearning import EpisodeStats, QLearningConfig, greedy_policy, run_episodes
+from sar_core.reference_paths import free_component
+from sar_core.rollout import FlightRecord, greedy_rollout
+from sar_core.transitions import cached_transitions
+
+Q_INITS = ("heuristic", "zeros")
+
+
+@dataclass(frozen=True)
+class StrategicConfig(QLearningConfig):
+    """Rewards and training schedule of the Strategic Planning Agent (ROS parameters ``strategic.*``)."""
+
+    PREFIX: ClassVar[str] = "strategic."
+
+    alpha: float = spec(
+        1.0, "Learning rate of Eq. 1 (1 is exact for these deterministic moves; paper: 0.8)", "",
+        min_value=0.0, min_exclusive=True, max_value=1.0,
+    )
+    gamma: float = spec(0.99, "Discount factor of Eq. 1 (paper: 0.5)", "", min_value=0.0, max_value=1.0)
+    epsilon_start: float = spec(0.1, "Exploration rate of episode 0", "", min_value=0.0, max_value=1.0)
+    epsilon_floor: float = spec(0.0, "Lowest exploration rate", "", min_value=0.0, max_value=1.0)
+    epsilon_decay: float = spec(
+        0.999, "Per-episode multiplicative decay: epsilon(e) = max(floor, start * decay**e)", "",
+        min_value=0.0, max_value=1.0,
+    )
+    episodes: int = spec(4000, "Training episodes per destination", "", min_value=1, max_value=100_000_000)
+    max_steps: int = spec(
+        1000, "Step cap of one training episode (a time limit, not a terminal state)", "steps",
+        min_value=1, max_value=10_000_000,
+    )
+    reward_closer: float = spec(
+        1.0, "Reward of a move that decreases the Euclidean distance to the goal", "",
+        min_value=-1e6, max_value=1e6,
+    )
+    penalty_farther: float = spec(
+        -2.0, "Reward (negative) of a move that does not decrease the distance to the goal", "",
+        min_value=-1e6, max_value=1e6,
+    )
+    off_grid_penalty: float = spec(
+        -5.0, "Reward (negative) of a move out of the region; the UAV stays where it is", "",
+        min_value=-1e6, max_value=1e6,
+    )
+    crash_penalty: float = spec(
+        -100.0, "Reward (negative) of entering an occupied cell; ends the episode", "",
+        min_value=-1e6, max_value=1e6,
+    )
+    arrival_reward: float = spec(
+        100.0, "Reward of entering the goal cell; ends the episode", "", min_value=-1e6, max_value=1e6
+    )
+    takeoff_start_fraction: float = spec(
+        0.25, "Share of training episodes that start at the take-off cell (the rest: random free cells)", "",
+        min_value=0.0, max_value=1.0,
+    )
+    q_init: str = spec(
+        "heuristic", "Initial Q: 'heuristic' (obstacle-free shortest-path return) or 'zeros' (paper)",
+        choices=Q_INITS,
+    )
+    connectivity: int = spec(
+        6, "Moves per state: 6 (axis) or 26 (axis and diagonal)", "", min_value=6, max_value=26
+    )
+    rollout_max_steps: int = spec(
+        2000, "Step cap of a greedy flight", "steps", min_value=1, max_value=10_000_000
+    )
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_connectivity(self.connectivity, self.PREFIX + "connectivity")
+
+    @classmethod
+    def paper(cls, **overrides: object) -> StrategicConfig:
+        """The paper's set-up: alpha 0.8, gamma 0.5, Q = 0, every episode from the take-off cell.
+
+        The paper gives no epsilon schedule, episode count or step cap; these use 1 -> 0.05
+        with decay 0.999 and the tuned defaults' episode budget, and the same step cap.
+        """
+        values: dict[str, object] = {
+            "alpha": 0.8, "gamma": 0.5, "epsilon_start": 1.0, "epsilon_floor": 0.05, "epsilon_decay": 0.999,
+            "q_init": "zeros", "takeoff_start_fraction": 1.0,
+        }
+        values.update(overrides)
+        return cls(**values)  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class TrainingResult:
+    """A trained table and how it was made."""
+
+    goal_cell: Cell
+    q: npt.NDArray[np.float32]  # [S, A]
+    stats: EpisodeStats
+    train_time_s: float  # wall time of reward building and training, s
+
+
+class StrategicAgent:
+    """Goal-conditioned Strategic Planning Agent over one world.
+
+    ``occupied`` is bool [nx, ny, nz] (True = solid) and ``takeoff_cell`` the free cell
+    flights start from by default. Use ``from_world`` for a ``sar_core.world.World``.
+    """
+
+    def __init__(
+        self, occupied: npt.NDArray[np.bool_], takeoff_cell: Cell, config: StrategicConfig | None = None,
+        cell_size_m: float = 10.0,
+    ) -> None:
+        if not (isinstance(occupied, np.ndarray) and occupied.dtype == np.bool_ and occupied.ndim == 3):
+            given = getattr(occupied, "shape", type(occupied))
+            raise ConfigError("occupied", given, "a bool array [nx, ny, nz]")
+        self.config = StrategicConfig() if config is None else config
+        self.shape: tuple[int, int, int] = tuple(int(n) for n in occupied.shape)  # type: ignore[assignment]
+        nx, ny, nz = self.shape
+        self.grid = Grid(GridConfig(nx * cell_size_m, ny * cell_size_m, nz * cell_size_m, cell_size_m))
+        self.occupied = np.ascontiguousarray(occupied)
+        self.occupied_flat = self.occupied.ravel()
+        self.next_state, self.off_grid = cached_transitions(self.shape, self.config.connectivity)
+        self.terminal = self.occupied_flat[self.next_state]
+        self.takeoff_cell = self._check_free("takeoff_cell", takeoff_cell)
+        self.takeoff_state = self.grid.flat_index(self.takeoff_cell)
+        self._takeoff_component = free_component(self.occupied, self.takeoff_cell, self.config.connectivity)
+        self._cells = np.indices(self.shape).reshape(3, -1).T.astype(np.int64)  # [S, 3]
+        self._tables: dict[Cell, TrainingResult] = {}
+
+    @classmethod
+    def from_world(cls, world: object, config: StrategicConfig | None = None) -> StrategicAgent:
+        """An agent for a ``sar_core.world.World`` (anything with occupied, takeoff_cell, grid)."""
+        return cls(world.occupied, world.takeoff_cell, config, world.grid.cell_size_m)  # type: ignore[attr-defined]
+
+    # -------------------------------------------------------------------- validation
+
+    def _check_free(self, name: str, cell: object) -> Cell:
+        try:
+            c = tuple(int(v) for v in cell)  # type: ignore[union-attr]
+            ok = len(c) == 3 and all(float(v) == int(v) for v in cell)  # type: ignore[union-attr]
+        except (TypeError, ValueError):
+            ok = False
+        if not ok or not self.grid.contains_cell(c):  # type: ignore[arg-type]
+            raise ConfigError(name, cell, f"a cell (i, j, k) inside the grid {self.shape}")
+        if self.occupied[c]:
+            raise ConfigError(name, c, "a free cell (this one is inside terrain or an obstacle)")
+        return c  # type: ignore[return-value]
+
+    def check_goal(self, goal_cell: object, start_cell: Cell | None = None) -> Cell:
+        """``goal_cell`` as a Cell if it is inside, free and reachable; else ConfigError naming ``goal``."""
+        goal = self._check_free("goal", goal_cell)
+        if start_cell is None:
+            reachable = bool(self._takeoff_component[goal])
+            origin = f"the take-off cell {self.takeoff_cell}"
+        else:
+            start = self._check_free("start", start_cell)
+            reachable = bool(free_component(self.occupied, start, self.config.connectivity)[goal])
+            origin = f"the start cell {start}"
+        if not reachable:
+            raise ConfigError("goal", goal, f"a free cell reachable from {origin}")
+        return goal
+
+    # ------------------------------------------------------------------- the MDP
+
+    def reward_table(self, goal_cell: Cell) -> npt.NDArray[np.float32]:
+        """reward[s, a] for destination ``goal_cell`` (arrival is paid by the engine), float32 [S, A]."""
+        cfg = self.config
+        goal = np.asarray(goal_cell, dtype=np.int64)
+        dist2 = np.sum((self._cells - goal) ** 2, axis=1)  # squared distance in cells: exact integers
+        closer = dist2[self.next_state] < dist2[:, None]
+        reward = np.where(closer, cfg.reward_closer, cfg.penalty_farther)
+        reward = np.where(self.off_grid, cfg.off_grid_penalty, reward)
+        reward = np.where(self.terminal, cfg.crash_penalty, reward)
+        return reward.astype(np.float32)
+
+    def heuristic_q(self, goal_cell: Cell, reward: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
+        """Q of every (s, a) if there were no obstacles: the step reward plus the discounted
+        return of a shortest obstacle-free path from the next cell (optimistic where there are)."""
+        cfg = self.config
+        offset = np.abs(self._cells - np.asarray(goal_cell, dtype=np.int64))
+        steps = offset.sum(axis=1) if cfg.connectivity == 6 else offset.max(axis=1)
+        g = cfg.gamma
+        if g == 1.0:
+            value = cfg.reward_closer * steps + cfg.arrival_reward
+        else:
+            value = cfg.reward_closer * (1.0 - g**steps) / (1.0 - g) + g**steps * cfg.arrival_reward
+        q = reward + g * value[self.next_state]
+        goal_state = self.grid.flat_index(goal_cell)
+        q = np.where(self.next_state == goal_state, cfg.arrival_reward, q)
+        return np.ascontiguousarray(q, dtype=np.float32)
+
+    # ------------------------------------------------------------------ training
+
+    def _seed_sequence(self, goal_state: int) -> np.random.SeedSequence:
+        return np.random.SeedSequence([self.config.seed, goal_state])
+
+    def train(self, goal_cell: object, start_cell: Cell | None = None) -> TrainingResult:
+        """Train (or return the cached) table for ``goal_cell``. Raises ConfigError('goal') for a bad goal."""
+        goal = self.check_goal(goal_cell, start_cell)
+        if goal in self._tables:
+            return self._tables[goal]
+        t0 = time.perf_counter()
+        cfg = self.config
+        goal_state = self.grid.flat_index(goal)
+        reward = self.reward_table(goal)
+        if cfg.q_init == "heuristic":
+            q = self.heuristic_q(goal, reward)
+        else:
+            q = np.zeros(self.next_state.shape, dtype=np.float32)
+        kernel_seed, start_seed = self._seed_sequence(goal_state).generate_state(2)
+        rng = np.random.default_rng(start_seed)
+        component = np.flatnonzero(free_component(self.occupied, goal, cfg.connectivity).ravel())
+        component = component[component != goal_state].astype(np.int32)
+        from_takeoff = rng.random(cfg.episodes) < cfg.takeoff_start_fraction
+        anchor = self.takeoff_state if start_cell is None else self.grid.flat_index(start_cell)
+        starts = np.where(from_takeoff, anchor, rng.choice(component, cfg.episodes)).astype(np.int32)
+        goals = np.full(cfg.episodes, goal_state, dtype=np.int32)
+        stats = run_episodes(
+            q, self.next_state, reward, self.terminal, starts, goals, cfg.arrival_reward, cfg,
+            seed=int(kernel_seed),
+        )
+        result = TrainingResult(goal_cell=goal, q=q, stats=stats, train_time_s=time.perf_counter() - t0)
+        self._tables[goal] = result
+        return result
+
+    def set_table(self, goal_cell: object, q: npt.NDArray[np.float32]) -> None:
+        """Use a table trained earlier (e.g. loaded from the Q-table store) for ``goal_cell``."""
+        goal = self._check_free("goal", goal_cell)
+        if not (isinstance(q, np.ndarray) and q.dtype == np.float32 and q.shape == self.next_state.shape):
+            shape = self.next_state.shape
+            raise ConfigError("q", getattr(q, "shape", type(q)), f"a float32 array of shape {shape}")
+        empty = EpisodeStats(
+            returns=np.zeros(0), steps=np.zeros(0, np.int32), ends=np.zeros(0, np.int8),
+            epsilon=np.zeros(0), updates=0,
+        )
+        self._tables[goal] = TrainingResult(goal_cell=goal, q=q, stats=empty, train_time_s=0.0)
+
+    def q_table(self, goal_cell: object) -> npt.NDArray[np.float32]:
+        """The table for ``goal_cell``, trained now if needed."""
+        return self.train(goal_cell).q
+
+    def q_row(self, goal_cell: object, cell: Cell) -> npt.NDArray[np.float32]:
+        """Q-values of the actions in ``cell`` for ``goal_cell`` (what the arbiter reads), [A]."""
+        return self.q_table(goal_cell)[self.grid.flat_index(self._check_free("cell", cell))]
+
+    # ------------------------------------------------------------------- flying
+
+    def policy(self, goal_cell: object) -> npt.NDArray[np.int32]:
+        """Greedy action of every state for ``goal_cell``, ties broken once with a seeded generator."""
+        goal = self._check_free("goal", goal_cell)
+        rng = np.random.default_rng(self._seed_sequence(self.grid.flat_index(goal)).spawn(1)[0])
+        return greedy_policy(self.q_table(goal), rng)
+
+    def fly(self, goal_cell: object, start_cell: Cell | None = None) -> FlightRecord:
+        """Greedy flight from ``start_cell`` (default: take-off) to ``goal_cell``."""
+        goal = self.check_goal(goal_cell, start_cell)
+        start = self.takeoff_cell if start_cell is None else self._check_free("start", start_cell)
+        self.train(goal, start_cell)
+        pi = self.policy(goal)
+        return greedy_rollout(
+            pi.__getitem__, self.next_state, self.occupied_flat, self.grid.flat_index(start),
+            self.grid.flat_index(goal), self.config.rollout_max_steps, grid=self.grid,
+        )
+
+    def with_config(self, **changes: object) -> StrategicAgent:
+        """A new agent over the same world with some config fields changed (tables not shared)."""
+        config = replace(self.config, **changes)
+        return StrategicAgent(self.occupied, self.takeoff_cell, config, self.grid.cell_size_m)
+
+
+def train_for_goal(
+    world: object, goal_cell: object, config: StrategicConfig | None = None
+) -> npt.NDArray[np.float32]:
+    """The Q-table [S, A] for ``goal_cell`` in ``world`` (a World, or ``(occupied, takeoff_cell)``)."""
+    if isinstance(world, tuple):
+        occupied, takeoff = world
+        agent = StrategicAgent(occupied, takeoff, config)
+    else:
+        agent = StrategicAgent.from_world(world, config)
+    return agent.train(goal_cell).q
+
