@@ -235,3 +235,9 @@ def test_bad_names_are_refused(store: QTableStore, kind: str, key: str) -> None:
 def test_non_json_config_is_refused(store: QTableStore) -> None:
     with pytest.raises(StoreError, match="not JSON-serialisable"):
         store.save("coverage", "900mhz", table(), world_hash=WORLD, config={"x": float("nan")})
+
+
+def test_table_keys() -> None:
+    assert qtable_store.goal_key((50, 42, 3)) == "50_42_3"
+    assert qtable_store.band_key(900.0) == "900mhz"
+    assert qtable_store.band_key(2100) == "2100mhz"

@@ -34,7 +34,7 @@ import os
 import re
 import struct
 import tempfile
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -49,6 +49,22 @@ _DIGEST_BYTES = 32
 _SUFFIX = ".qtab"
 # Names become file names: keep them to a portable alphabet.
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}$")
+
+
+# Agent kinds and table keys: one place, so that the trainer (``sar-uav train``) and the agent
+# nodes name a table the same way.
+STRATEGIC_KIND = "strategic"
+COVERAGE_KIND = "coverage"
+
+
+def goal_key(cell: Sequence[int]) -> str:
+    """Key of the strategic table of a goal cell, e.g. ``"50_42_3"``."""
+    return "_".join(str(int(c)) for c in cell)
+
+
+def band_key(f_mhz: float) -> str:
+    """Key of the coverage table of a band, e.g. ``"900mhz"``."""
+    return f"{float(f_mhz):g}mhz"
 
 
 class StoreError(Exception):
