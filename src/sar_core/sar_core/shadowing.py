@@ -50,9 +50,9 @@ def correlated_unit_field(
     # The periodised correlation may have tiny negative spectral values; clip them.
     spectrum = np.maximum(np.fft.rfftn(correlation).real, 0.0)
     white = rng.standard_normal(padded)
-    field = np.fft.irfftn(np.fft.rfftn(white) * np.sqrt(spectrum), s=padded)
+    field = np.fft.irfftn(np.fft.rfftn(white) * np.sqrt(spectrum), s=padded, axes=(0, 1, 2))
     # The field's variance is the clipped spectrum's correlation at lag 0 (1 before clipping).
-    variance = float(np.fft.irfftn(spectrum, s=padded)[0, 0, 0])
+    variance = float(np.fft.irfftn(spectrum, s=padded, axes=(0, 1, 2))[0, 0, 0])
     field /= math.sqrt(variance)
     return field[: shape[0], : shape[1], : shape[2]].copy()
 
