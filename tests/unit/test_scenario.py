@@ -130,3 +130,12 @@ def test_relative_dem_path_is_taken_from_the_scenario_directory(tmp_path: Path) 
     path = tmp_path / "dem-scenario.yaml"
     path.write_text("/**:\n  ros__parameters:\n    world:\n      dem_path: dem.npy\n")
     assert load_scenario(path).world.dem_path == str(tmp_path / "dem.npy")
+
+
+def test_relative_dem_path_follows_a_symlinked_scenario_to_its_real_directory(tmp_path: Path) -> None:
+    real, installed = tmp_path / "real", tmp_path / "installed"
+    real.mkdir()
+    installed.mkdir()
+    (real / "s.yaml").write_text("/**:\n  ros__parameters:\n    world:\n      dem_path: dem.npy\n")
+    (installed / "s.yaml").symlink_to(real / "s.yaml")
+    assert load_scenario(installed / "s.yaml").world.dem_path == str(real / "dem.npy")

@@ -167,7 +167,8 @@ def load_scenario(name_or_path: str | os.PathLike[str]) -> Scenario:
     flat = parse_parameters(text, str(path))
     dem_path = flat.get("world.dem_path")
     if isinstance(dem_path, str) and dem_path and not Path(dem_path).is_absolute():
-        flat["world.dem_path"] = str((path.parent / dem_path).resolve())
+        # resolve(): through a symlinked install, to the directory the file really lives in.
+        flat["world.dem_path"] = str((path.resolve().parent / dem_path).resolve())
     return Scenario(name=path.stem, path=path, flat=flat, world=from_flat(WorldConfig, flat, "world."))
 
 
