@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from sar_core.errors import ConfigError
-from sar_core.scenario import flatten, list_scenarios, load_scenario, parse_parameters
+from sar_core.scenario import config_dirs, flatten, list_scenarios, load_scenario, parse_parameters
 from sar_core.world import WorldConfig
 
 REPO_CONFIG = Path(__file__).resolve().parents[2] / "config"
@@ -139,3 +139,20 @@ def test_relative_dem_path_follows_a_symlinked_scenario_to_its_real_directory(tm
     (real / "s.yaml").write_text("/**:\n  ros__parameters:\n    world:\n      dem_path: dem.npy\n")
     (installed / "s.yaml").symlink_to(real / "s.yaml")
     assert load_scenario(installed / "s.yaml").world.dem_path == str(real / "dem.npy")
+
+
+def test_look_up_order_is_variable_then_install_then_repository(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from ament_index_python.packages import get_package_share_directory
+
+    monkeypatch.setenv("SAR_UAV_CONFIG_DIR", str(tmp_path))
+    share = Path(get_package_share_directory("sar_tools")) / "config"
+    assert config_dirs() == [tmp_path, share, REPO_CONFIG]
+
+
+def test_repository_config_is_found_without_the_ament_index(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("SAR_UAV_CONFIG_DIR", raising=False)
+    monkeypatch.delenv("AMENT_PREFIX_PATH", raising=False)
+    assert config_dirs() == [REPO_CONFIG]
+    assert load_scenario("900mhz-5pct").path == REPO_CONFIG / "900mhz-5pct.yaml"
