@@ -48,6 +48,7 @@ def test_round_trip_is_bit_exact_with_metadata(store: QTableStore) -> None:
     assert header.config == CONFIG
     assert header.shape == (4, 3, 2, 6)
     assert header.dtype == "<f4"
+    assert path.stat().st_mode & 0o777 == qtable_store.TABLE_FILE_MODE
 
 
 def test_tuple_config_values_compare_equal_after_json(store: QTableStore) -> None:

@@ -47,6 +47,7 @@ MAGIC = b"SARQTAB\n"
 _LENGTH = struct.Struct("<I")
 _DIGEST_BYTES = 32
 _SUFFIX = ".qtab"
+TABLE_FILE_MODE = 0o644
 # Names become file names: keep them to a portable alphabet.
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}$")
 
@@ -341,6 +342,8 @@ def _atomic_write(path: Path, payload: bytes) -> None:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, temp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        # mkstemp creates the file private (0600); a table is as readable as any data file.
+        os.fchmod(fd, TABLE_FILE_MODE)
         with os.fdopen(fd, "wb") as handle:
             handle.write(payload)
             handle.flush()
