@@ -23,10 +23,22 @@ Cell = tuple[int, int, int]
 class GridConfig:
     """Size and resolution of the mission region."""
 
-    size_x_m: float = spec(1000.0, "East-west extent of the region", "m", min_value=0.0, min_exclusive=True, max_value=100000.0)
-    size_y_m: float = spec(1000.0, "North-south extent of the region", "m", min_value=0.0, min_exclusive=True, max_value=100000.0)
-    max_altitude_m: float = spec(100.0, "Ceiling of the flyable volume above the region's datum (z = 0)", "m", min_value=0.0, min_exclusive=True, max_value=10000.0)
-    cell_size_m: float = spec(10.0, "Edge length of one cubic grid cell", "m", min_value=0.0, min_exclusive=True, max_value=1000.0)
+    size_x_m: float = spec(
+        1000.0, "East-west extent of the region", "m",
+        min_value=0.0, min_exclusive=True, max_value=100000.0,
+    )
+    size_y_m: float = spec(
+        1000.0, "North-south extent of the region", "m",
+        min_value=0.0, min_exclusive=True, max_value=100000.0,
+    )
+    max_altitude_m: float = spec(
+        100.0, "Ceiling of the flyable volume above the region's datum (z = 0)", "m",
+        min_value=0.0, min_exclusive=True, max_value=10000.0,
+    )
+    cell_size_m: float = spec(
+        10.0, "Edge length of one cubic grid cell", "m",
+        min_value=0.0, min_exclusive=True, max_value=1000.0,
+    )
 
     def __post_init__(self) -> None:
         check_fields(self, "world.")
@@ -65,7 +77,7 @@ class Grid:
         return nx * ny * nz
 
     def contains_cell(self, cell: Cell) -> bool:
-        return all(0 <= int(c) < n for c, n in zip(cell, self.shape))
+        return all(0 <= int(c) < n for c, n in zip(cell, self.shape, strict=True))
 
     def contains_position(self, position_m: npt.ArrayLike) -> bool:
         """True if a finite ENU position lies inside the region's volume."""

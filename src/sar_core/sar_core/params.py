@@ -37,7 +37,18 @@ def spec(
     ``length`` fixes the number of elements of a list field (for example 2 for an x, y pair).
     List defaults are copied per instance.
     """
+    if isinstance(default, bool):
+        kind = "bool"
+    elif isinstance(default, int):
+        kind = "int"
+    elif isinstance(default, float):
+        kind = "float"
+    elif isinstance(default, str):
+        kind = "str"
+    else:
+        kind = "list"
     metadata = {
+        "kind": kind,
         "description": description,
         "units": units,
         "min_value": min_value,
@@ -71,6 +82,17 @@ def accepted_text(meta: Mapping[str, Any]) -> str:
     return text
 
 
+def _range_suffix(meta: Mapping[str, Any]) -> str:
+    lo, hi = meta.get("min_value"), meta.get("max_value")
+    if lo is not None and hi is not None:
+        return f" in [{lo}, {hi}]"
+    if lo is not None:
+        return f" >= {lo}"
+    if hi is not None:
+        return f" <= {hi}"
+    return ""
+
+
 def _check_number(name: str, value: Any, meta: Mapping[str, Any], shown: Any) -> None:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise ConfigError(name, shown, accepted_text(meta))
@@ -82,16 +104,32 @@ def _check_number(name: str, value: Any, meta: Mapping[str, Any], shown: Any) ->
 
 
 def check_value(name: str, value: Any, meta: Mapping[str, Any]) -> None:
-    """Raise ConfigError if ``value`` is not accepted by the field metadata ``meta``."""
+    """Raise ConfigError if ``value`` is not accepted by the field metadata ``meta``.
+
+    The value must also be of the kind of the field's default: text for a text field, true or
+    false for a flag, a whole number for an integer field, so that ``"0.3"`` or ``True`` never
+    passes as a number.
+    """
+    kind = meta.get("kind")
     if meta.get("choices") is not None:
         if value not in meta["choices"]:
             raise ConfigError(name, value, accepted_text(meta))
         return
-    if isinstance(value, str):
+    if kind == "str" or (kind is None and isinstance(value, str)):
+        if not isinstance(value, str):
+            raise ConfigError(name, value, "text")
         # Free-text fields (paths, names) carry no range.
         return
-    if isinstance(value, bool):
+    if kind == "bool" or (kind is None and isinstance(value, bool)):
+        if not isinstance(value, bool):
+            raise ConfigError(name, value, "true or false")
         return
+    if kind == "int" and (isinstance(value, bool) or not isinstance(value, int)):
+        raise ConfigError(name, value, "a whole number" + _range_suffix(meta))
+    if kind in ("int", "float") and isinstance(value, (list, tuple, str)):
+        raise ConfigError(name, value, accepted_text(meta))
+    if kind == "list" and not isinstance(value, (list, tuple)):
+        raise ConfigError(name, value, accepted_text(meta))
     if isinstance(value, (list, tuple)):
         if meta.get("length") is not None and len(value) != meta["length"]:
             raise ConfigError(name, list(value), accepted_text(meta))
