@@ -4,9 +4,9 @@ Tables go to ``<out>/<scenario>/`` (the directory to give the agent nodes as
 ``store.directory``): one strategic table per destination (``strategic-<i>_<j>_<k>.qtab``)
 and one coverage table per band (``coverage-<f>mhz.qtab``), keyed and checked exactly as
 the nodes load them. Reward curves go to the same directory (``reward-strategic.png``,
-``reward-coverage.png``). ``--figures`` trains the three paper scenarios instead and also
-writes the paper's Fig. 4 (strategic agent at 5 / 15 / 30 % obstacles) and Fig. 5
-(coverage agent at 900 / 1800 / 2100 MHz) to ``<out>/``.
+``reward-coverage.png``). ``--figures`` trains the three paper scenarios instead and writes,
+in place of the per-scenario curves, the paper's Fig. 4 (strategic agent at 5 / 15 / 30 %
+obstacles) and Fig. 5 (coverage agent at 900 / 1800 / 2100 MHz) to ``<out>/``.
 """
 
 from __future__ import annotations
@@ -193,17 +193,18 @@ def train_one(name: str, args: argparse.Namespace) -> dict[str, Any]:
     t0 = time.perf_counter()
     if args.agent in ("strategic", "both"):
         summary["strategic"] = train_strategic(scenario, world, digest, store, args)
-        if summary["strategic"]["curve"]:
+        if summary["strategic"]["curve"] and not args.figures:
             path = str(directory / "reward-strategic.png")
             _draw(render_reward_curves, path, {scenario.name: summary["strategic"]["curve"]},
                   f"Strategic agent, {scenario.name}: mean over {args.destinations} destinations")
             summary["figures"].append(path)
     if args.agent in ("coverage", "both"):
         summary["coverage"] = train_coverage(scenario, world, digest, store, args)
-        path = str(directory / "reward-coverage.png")
-        _draw(render_reward_curves, path, {f"{b['f_mhz']:g} MHz": b["curve"] for b in summary["coverage"]},
-              f"Coverage agent, {scenario.name}")
-        summary["figures"].append(path)
+        if not args.figures:
+            path = str(directory / "reward-coverage.png")
+            curves = {f"{b['f_mhz']:g} MHz": b["curve"] for b in summary["coverage"]}
+            _draw(render_reward_curves, path, curves, f"Coverage agent, {scenario.name}")
+            summary["figures"].append(path)
     summary["total_s"] = time.perf_counter() - t0
     return summary
 
