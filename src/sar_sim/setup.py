@@ -22,6 +22,7 @@ setup(
         'console_scripts': [
             'uav_sim = sar_sim.uav_sim_node:main',
             'mavlink_bridge = sar_sim.mavlink_bridge_node:main',
+            'autopilot_emulator = sar_sim.autopilot_emulator:main',
         ],
     },
 )
