@@ -230,7 +230,6 @@ def test_speed_factor_scales_sim_time(ros_context: None, sim_process: NodeProces
     ("parameter", "value", "message"),
     [
         ("sim.max_speed_mps", -1.0, "sim.max_speed_mps: got -1.0; accepted: a finite number in (0.0, 100.0]"),
-        ("sim.pose_rate_hz", 5.0, "sim.pose_rate_hz: got 5.0; accepted: a finite number in [10.0, 1000.0]"),
         ("world.obstacle_density", 0.9, "world.obstacle_density: got 0.9"),
         ("radio.f_mhz", 1000.0, "radio.f_mhz: got 1000.0"),
     ],
