@@ -292,6 +292,21 @@ def _check_tables(q, next_state, reward, terminal, start_states, goal_states) ->
         raise ConfigError("goal_states", goal_states.shape, f"the shape of start_states {start_states.shape}")
 
 
+def _check_inputs(
+    q, next_state, reward, terminal, start_states, goal_states, goal_reward, config, episode_offset, seed
+) -> int:
+    """Validate the engine's arguments; return the seed to use."""
+    _check_tables(q, next_state, reward, terminal, start_states, goal_states)
+    seed = config.seed if seed is None else seed
+    if isinstance(seed, bool) or int(seed) != seed or not 0 <= int(seed) <= SEED_MAX:
+        raise ConfigError("seed", seed, f"an integer in [0, {SEED_MAX}]")
+    if isinstance(episode_offset, bool) or int(episode_offset) != episode_offset or episode_offset < 0:
+        raise ConfigError("episode_offset", episode_offset, "an integer >= 0")
+    if not np.isfinite(goal_reward):
+        raise ConfigError("goal_reward", goal_reward, "a finite number")
+    return int(seed)
+
+
 def run_episodes(
     q: npt.NDArray[np.float32],
     next_state: npt.NDArray[np.int32],
@@ -315,14 +330,9 @@ def run_episodes(
     and ``max_steps`` of ``config``; ``config.episodes`` is for the caller to size the
     start/goal arrays and is not read here.
     """
-    _check_tables(q, next_state, reward, terminal, start_states, goal_states)
-    seed = config.seed if seed is None else seed
-    if isinstance(seed, bool) or not 0 <= int(seed) <= SEED_MAX:
-        raise ConfigError("seed", seed, f"an integer in [0, {SEED_MAX}]")
-    if isinstance(episode_offset, bool) or int(episode_offset) < 0:
-        raise ConfigError("episode_offset", episode_offset, "an integer >= 0")
-    if not np.isfinite(goal_reward):
-        raise ConfigError("goal_reward", goal_reward, "a finite number")
+    seed = _check_inputs(
+        q, next_state, reward, terminal, start_states, goal_states, goal_reward, config, episode_offset, seed
+    )
     n = start_states.shape[0]
     returns = np.zeros(n, dtype=np.float64)
     steps = np.zeros(n, dtype=np.int32)
@@ -380,8 +390,10 @@ def plain_python_run_episodes(
     Arithmetic is done on Python floats (float64), as in the kernel, and rounded to float32
     when stored.
     """
-    _check_tables(q, next_state, reward, terminal, start_states, goal_states)
-    stream = _BlockStream(config.seed if seed is None else seed)
+    seed = _check_inputs(
+        q, next_state, reward, terminal, start_states, goal_states, goal_reward, config, episode_offset, seed
+    )
+    stream = _BlockStream(seed)
     alpha, gamma = float(config.alpha), float(config.gamma)
     n_actions = q.shape[1]
     n = start_states.shape[0]
