@@ -235,15 +235,11 @@ def test_speed_factor_scales_sim_time(ros_context: None, sim_process: NodeProces
     ],
 )
 def test_bad_parameter_at_start_exits_non_zero_naming_the_field(
-    tmp_path: Path, parameter: str, value: float, message: str
+    launch: Callable[..., NodeProcess], parameter: str, value: float, message: str
 ) -> None:
-    node = start_node("sar_sim", "uav_sim", tmp_path, scenario=SCENARIO, parameters={parameter: value})
-    try:
-        returncode = node.wait_exit(START_TIMEOUT_S)
-        assert returncode == 2, node.output()
-        assert message in node.output()
-    finally:
-        node.stop()
+    node = launch("sar_sim", "uav_sim", scenario=SCENARIO, parameters={parameter: value})
+    assert node.wait_exit(START_TIMEOUT_S) == 2, node.output()
+    assert message in node.output()
 
 
 def test_ctrl_c_shuts_the_node_down_cleanly(tmp_path: Path, probe: Probe) -> None:
