@@ -25,8 +25,8 @@ With ``forgetting_factor`` < 1 every new measurement first scales all earlier we
 that factor, so that the belief follows a channel that changes over time (half-life
 ``log(0.5) / log(factor)`` measurements).
 
-Cost: one measurement updates the cells of a box of side ``2R`` (with the defaults, 21 x 21
-x 10 cells on 10 m cells), plus one pass over the whole grid when forgetting is on.
+Cost: one measurement updates the cells of a box of side ``2R`` (with the defaults, 7 x 7 x 7
+cells on 10 m cells), plus one pass over the whole grid when forgetting is on.
 """
 
 from __future__ import annotations
@@ -47,10 +47,10 @@ PREFIX = "radio_estimate."
 class RadioEstimateConfig:
     """How measurements correct the predicted SNR map (prefix ``radio_estimate.``)."""
 
-    # 35 m: the Gaussian kernel then equals the exponential shadowing correlation exp(-d / 50 m)
-    # of radio.shadowing_decorrelation_m (default 50 m) at d = 50 m, namely e^-1.
+    # 10 m (one default cell) classified covered/outage best in benchmarks/bench_coverage.py
+    # (docs/coverage.md): longer kernels let many neighbours outvote a cell's own samples.
     correlation_length_m: float = spec(
-        35.0, "Length scale L of the Gaussian kernel that spreads a measurement's residual", "m",
+        10.0, "Length scale L of the Gaussian kernel that spreads a measurement's residual", "m",
         min_value=0.0, min_exclusive=True, max_value=10000.0,
     )
     kernel_radius_sigmas: float = spec(
