@@ -75,7 +75,7 @@ class StrategicConfig(QLearningConfig):
         0.999, "Per-episode multiplicative decay: epsilon(e) = max(floor, start * decay**e)", "",
         min_value=0.0, max_value=1.0,
     )
-    episodes: int = spec(4000, "Training episodes per destination", "", min_value=1, max_value=100_000_000)
+    episodes: int = spec(100_000, "Training episodes per destination", "", min_value=1, max_value=100_000_000)
     max_steps: int = spec(
         1000, "Step cap of one training episode (a time limit, not a terminal state)", "steps",
         min_value=1, max_value=10_000_000,
@@ -223,11 +223,13 @@ class StrategicAgent:
         cfg = self.config
         offset = np.abs(self._cells - np.asarray(goal_cell, dtype=np.int64))
         steps = offset.sum(axis=1) if cfg.connectivity == 6 else offset.max(axis=1)
+        # From h >= 1 moves away: h - 1 closer-rewards, then the arrival reward.
         g = cfg.gamma
+        before = np.maximum(steps - 1, 0).astype(np.float64)
         if g == 1.0:
-            value = cfg.reward_closer * steps + cfg.arrival_reward
+            value = cfg.reward_closer * before + cfg.arrival_reward
         else:
-            value = cfg.reward_closer * (1.0 - g**steps) / (1.0 - g) + g**steps * cfg.arrival_reward
+            value = cfg.reward_closer * (1.0 - g**before) / (1.0 - g) + g**before * cfg.arrival_reward
         q = reward + g * value[self.next_state]
         goal_state = self.grid.flat_index(goal_cell)
         q = np.where(self.next_state == goal_state, cfg.arrival_reward, q)
