@@ -24,8 +24,9 @@ What it implements
 
 Kinematics
     A point that flies straight to its goal at ``max_speed_mps`` horizontally and
-    ``climb_rate_mps`` vertically, stops on the ground (NED z = 0) and disarms when it lands
-    in LAND or RTL.
+    ``climb_rate_mps`` vertically. The ground is its home altitude (NED z = 0) only for
+    landing (LAND, RTL: it touches down there and disarms); in flight it follows targets
+    below home too, since the terrain is the planner's business.
 
 Faults (config fields, and attributes that tests may flip at run time)
     ``stop_heartbeats_after_s`` / ``heartbeats_enabled``; ``reject_arming``; ``drop_rate``
@@ -224,6 +225,7 @@ class EmulatedAutopilot:
         self.velocity_ned_mps = np.zeros(3)
         self.yaw_ned_rad = 0.0
         self.armed = False
+        self.on_ground = True
         self.custom_mode = PX4_START_MODE if self.px4 else ARDUPILOT_START_MODE
         self.hold_ned_m = self.position_ned_m.copy()
         self.setpoint_ned_m: npt.NDArray[np.float64] | None = None
@@ -259,7 +261,9 @@ class EmulatedAutopilot:
 
     @property
     def landed(self) -> bool:
-        return self.altitude_m <= LANDED_TOLERANCE_M
+        """On the ground: at the start, and after landing in LAND or RTL. In flight the vehicle
+        may go below its home altitude (z > 0), as a real one does in a valley."""
+        return self.on_ground
 
     def pilot_selects_mode(self, name: str) -> None:
         """A mode change made on the vehicle's side (an RC pilot taking over)."""
@@ -494,9 +498,13 @@ class EmulatedAutopilot:
             np.clip(offset[2], -self.config.climb_rate_mps * dt_s, self.config.climb_rate_mps * dt_s)
         )
         position = start + step
-        position[2] = min(position[2], 0.0)  # the ground
+        landing = self.mode in LAND_MODES | RTL_MODES
+        if landing:
+            position[2] = min(position[2], 0.0)  # home altitude is the ground it lands on
         self.position_ned_m = position
         self.velocity_ned_mps = (position - start) / dt_s
+        if self.on_ground and self.altitude_m > LANDED_TOLERANCE_M:
+            self.on_ground = False
         if (
             self.takeoff_altitude_m is not None
             and abs(self.altitude_m - self.takeoff_altitude_m) < LANDED_TOLERANCE_M
@@ -504,7 +512,8 @@ class EmulatedAutopilot:
             self._event(f"take-off done at {self.altitude_m:.2f} m")
             self.takeoff_altitude_m = None
             self.hold_ned_m = self.position_ned_m.copy()
-        if self.mode in LAND_MODES | RTL_MODES and self.landed and np.allclose(position, goal):
+        if landing and not self.on_ground and self.altitude_m <= 0.0 and np.allclose(position, goal):
+            self.on_ground = True
             self._set_armed(False, f"landed in {self.mode}")
 
     def _telemetry(self) -> None:

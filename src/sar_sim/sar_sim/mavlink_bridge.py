@@ -1,0 +1,201 @@
+"""The bridge's I/O: a pymavlink connection and the FlightProtocol, run in a thread of their own.
+
+``MavlinkBridge`` owns the connection. Its thread reads every available message without
+blocking (``recv_match(blocking=False)``), feeds the protocol, sends what the protocol asks
+for, hands the events to a callback, then waits on the connection's file descriptor for at
+most ``mavlink.io_poll_s``. The ROS executor never waits on MAVLink: setpoints are handed in
+(``submit_setpoint``) and the status is read (``status_values``) under a short lock.
+
+This module is also where ``map`` (ENU) meets the autopilot's local NED frame: positions go
+through ``sar_sim.frames`` with the origin resolved by ``mission_geometry``.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from pymavlink import mavutil
+from sar_core.errors import ConfigError
+
+from sar_sim.frames import enu_to_ned, ned_to_enu
+from sar_sim.mavlink_config import MavlinkConfig, load_signing_key
+from sar_sim.mavlink_protocol import (
+    BridgeState,
+    Event,
+    FlightProtocol,
+    LogEvent,
+    LogLevel,
+    PositionEvent,
+    mavlink,
+)
+
+Vector3 = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class MissionGeometry:
+    """Where the autopilot's local origin is in ``map``, and the take-off altitude above it."""
+
+    origin_enu_m: tuple[float, float, float]
+    takeoff_altitude_m: float
+
+
+def mission_geometry(world: Any, config: MavlinkConfig) -> MissionGeometry:
+    """The origin and take-off altitude for a ``sar_core.world.World``.
+
+    With ``origin_at_takeoff`` the vehicle stands on the ground at the centre of the world's
+    take-off cell (as the simulated UAV starts there), so that is the local origin; otherwise
+    ``origin_enu_m``. A ``takeoff_altitude_m`` of 0 climbs to the centre of the take-off
+    cell, where the simulated UAV flies its first step from.
+    """
+    cell = world.takeoff_cell
+    centre = world.grid.cell_center_m(cell)
+    if config.origin_at_takeoff:
+        ground_m = float(world.ground_height_m[cell[0], cell[1]])
+        origin = (float(centre[0]), float(centre[1]), ground_m)
+    else:
+        origin = tuple(float(v) for v in config.origin_enu_m)
+    altitude_m = config.takeoff_altitude_m or float(centre[2]) - origin[2]
+    lowest_m = 2.0 * config.altitude_tolerance_m
+    if altitude_m < lowest_m:
+        raise ConfigError(
+            "mavlink.takeoff_altitude_m",
+            config.takeoff_altitude_m,
+            f"an altitude of at least 2 x mavlink.altitude_tolerance_m ({lowest_m} m) above the local "
+            f"origin (this one resolves to {altitude_m:.2f} m)",
+        )
+    return MissionGeometry(origin, altitude_m)  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class PoseEvent:
+    """A LOCAL_POSITION_NED in ``map``: position (m), velocity (m/s) and yaw (rad), all ENU."""
+
+    position_enu_m: Vector3
+    velocity_enu_mps: Vector3
+    yaw_enu_rad: float
+
+
+BridgeEvent = Event | PoseEvent
+
+
+class MavlinkBridge:
+    """A FlightProtocol over a real pymavlink connection, in a daemon thread.
+
+    ``on_event`` is called from the bridge thread with every event of the protocol, with
+    positions already converted to ``map`` (PoseEvent instead of PositionEvent). It must not
+    block for long; publishing a ROS message is fine.
+    """
+
+    def __init__(
+        self,
+        config: MavlinkConfig,
+        geometry: MissionGeometry,
+        on_event: Callable[[BridgeEvent], None],
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.config = config
+        self.geometry = geometry
+        self._on_event = on_event
+        self._clock = clock
+        self._protocol = FlightProtocol(config, geometry.takeoff_altitude_m)
+        self._lock = threading.Lock()
+        self._halt = threading.Event()
+        self.io_error = ""
+        key = load_signing_key(config.signing_key_file) if config.signing_key_file else None
+        self._connection = mavutil.mavlink_connection(
+            config.connection,
+            baud=config.baud,
+            source_system=config.system_id,
+            source_component=config.component_id,
+        )
+        if key is not None:
+            self._connection.setup_signing(key, sign_outgoing=True, allow_unsigned_callback=None)
+        self._thread = threading.Thread(target=self._run, name="mavlink-bridge", daemon=True)
+
+    # --- called from other threads -----------------------------------------------------------
+
+    def start(self) -> MavlinkBridge:
+        self._thread.start()
+        return self
+
+    def submit_setpoint(self, position_enu_m: npt.ArrayLike, yaw_enu_rad: float = 0.0) -> None:
+        """A planner setpoint in ``map`` (checked by the caller to be finite and in the region)."""
+        position_ned, _ = enu_to_ned(position_enu_m, yaw_enu_rad, self.geometry.origin_enu_m)
+        with self._lock:
+            self._protocol.set_setpoint(position_ned, self._clock())
+
+    def status_values(self) -> dict[str, Any]:
+        with self._lock:
+            values = self._protocol.status_values()
+        values["connection"] = self.config.connection
+        values["origin_enu_m"] = list(self.geometry.origin_enu_m)
+        if self.io_error:
+            values["io_error"] = self.io_error
+        return values
+
+    @property
+    def state(self) -> BridgeState:
+        with self._lock:
+            return self._protocol.state
+
+    def stop(self, timeout_s: float) -> bool:
+        """Hand the vehicle to a safe mode (see FlightProtocol.request_stop), then close.
+
+        Returns True if the protocol finished within ``timeout_s``; the connection is closed
+        either way.
+        """
+        with self._lock:
+            self._protocol.request_stop(self._clock())
+        deadline_s = self._clock() + timeout_s
+        finished = False
+        while self._thread.is_alive() and self._clock() < deadline_s:
+            with self._lock:
+                finished = self._protocol.finished
+            if finished:
+                break
+            time.sleep(self.config.io_poll_s)
+        self._halt.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout_s)
+        self._connection.close()
+        return finished
+
+    # --- the bridge thread -----------------------------------------------------------------
+
+    def _run(self) -> None:
+        connection = self._connection
+        while not self._halt.is_set():
+            try:
+                with self._lock:
+                    now_s = self._clock()
+                    while (msg := connection.recv_match(blocking=False)) is not None:
+                        self._protocol.handle(msg, now_s)
+                    outgoing = self._protocol.poll(now_s)
+                    events = self._protocol.take_events()
+                for msg in outgoing:
+                    connection.mav.send(msg)
+            except (OSError, mavlink.MAVError) as error:
+                # A serial port unplugged or a socket gone: nothing more can be sent, and the
+                # autopilot's own link-loss failsafe takes over.
+                self.io_error = f"MAVLink connection {self.config.connection} failed: {error}"
+                self._emit(LogEvent(LogLevel.ERROR, self.io_error))
+                return
+            for event in events:
+                self._emit(event)
+            connection.select(self.config.io_poll_s)
+
+    def _emit(self, event: Event) -> None:
+        if isinstance(event, PositionEvent):
+            origin = self.geometry.origin_enu_m
+            position, yaw = ned_to_enu(event.position_ned_m, event.yaw_ned_rad, origin)
+            velocity, _ = ned_to_enu(event.velocity_ned_mps)
+            self._on_event(PoseEvent(position, velocity, yaw))
+        else:
+            self._on_event(event)
