@@ -14,11 +14,15 @@ PAPER = ArbiterConfig(mode="paper")
 SAFE = ArbiterConfig(mode="safe")  # margin 0.5, budget 20, tolerance 0.05, step cost 2
 T, F = True, False
 
-# Strategic row: +x (0) best, +y (2) nearly as good (also progress), +z (4) clearly worse.
+# Strategic row: +x (0) best, +y (2) nearly as good (also progress), the rest clearly worse.
 S = [10.0, 2.0, 9.8, 2.0, 5.0, 3.0]
-# Coverage row: +z (4) best by far, +x (0) worst.
+# Coverage rows: C prefers +z (4) and has +x (0) worst; C_Z likes only +z; C_Y likes only +y.
 C = [-1.0, 0.0, 0.0, 0.0, 3.0, 0.0]
-C_ONLY_Z = [-1.0, -1.0, -1.0, -1.0, 3.0, -1.0]
+C_Z = [-1.0, -1.0, -1.0, -1.0, 3.0, -1.0]
+C_Y = [-1.0, 0.0, 3.0, 0.0, 0.0, 0.0]
+# Without distance-to-go the detour costs are estimated: +y (within 5 % of Q_s(+x)) costs 1,
+# the others cost detour_step_cost = 2.
+D = [4, 6, 4, 6, 6, 6]  # exact moves to go after each action: +x and +y make progress
 
 
 @pytest.mark.parametrize(
@@ -65,13 +69,15 @@ def test_paper_mode_ignores_masks_and_budget() -> None:
 @pytest.mark.parametrize(
     ("s_row", "c_row", "kwargs", "action", "source", "extra"),
     [
-        # Detour to +z: gain 4 > 0.5, no progress (5 < 10 - 0.5) so 2 extra steps, budget 20.
-        (S, C, {}, 4, Source.COVERAGE, 2),
-        (S, C, {"extra_steps_used": 18}, 4, Source.COVERAGE, 2),
-        (S, C, {"extra_steps_used": 19}, 0, Source.STRATEGIC, 0),
-        (S, C, {"extra_steps_used": 25}, 0, Source.STRATEGIC, 0),
-        # Coverage prefers +y, which is progress too (9.8 >= 10 - 0.05*10): free even with no budget.
-        (S, [-1, 0, 3, 0, 0, 0], {"extra_steps_used": 20}, 2, Source.COVERAGE, 0),
+        # The cheapest detour worth it: +y costs 1 (estimated progress) and gains 1 > 0.5.
+        (S, C, {}, 2, Source.COVERAGE, 1),
+        # +y gains nothing for C_Z, so the next cost level: +z (2 steps) gains 4.
+        (S, C_Z, {}, 4, Source.COVERAGE, 2),
+        (S, C_Z, {"extra_steps_used": 18}, 4, Source.COVERAGE, 2),
+        (S, C_Z, {"extra_steps_used": 19}, 0, Source.STRATEGIC, 0),
+        (S, C_Z, {"extra_steps_used": 25}, 0, Source.STRATEGIC, 0),
+        (S, C_Y, {}, 2, Source.COVERAGE, 1),
+        (S, C_Y, {"extra_steps_used": 20}, 0, Source.STRATEGIC, 0),
         # Hysteresis: a gain of exactly the margin keeps the strategic move; just above it detours.
         (S, [0, 0, 0, 0, 0.5, 0], {}, 0, Source.STRATEGIC, 0),
         (S, [0, 0, 0, 0, 0.5001, 0], {}, 4, Source.COVERAGE, 2),
@@ -80,35 +86,38 @@ def test_paper_mode_ignores_masks_and_budget() -> None:
         # Never into a known obstacle: strategic favourite blocked -> next best strategic move.
         (S, None, {"blocked": [T, F, F, F, F, F]}, 2, Source.FALLBACK, 0),
         (S, [0, 0, 5, 0, 0, 0], {"blocked": [T, F, F, F, F, F]}, 2, Source.AGREE, 0),
-        # Coverage favourite blocked -> its next best, here the strategic move.
-        (S, C_ONLY_Z, {"blocked": [F, F, F, F, T, F]}, 0, Source.AGREE, 0),
-        # Coverage favourite excluded (undo, revisit) -> its next best that is allowed.
-        (S, [-1, 0.9, 0, 0, 3, 0], {"previous_action": 5}, 1, Source.COVERAGE, 2),
-        (S, [-1, 0.9, 0, 0, 3, 0], {"revisits": [F, F, F, F, T, F]}, 1, Source.COVERAGE, 2),
-        (S, [-1, 0.9, 0, 0, 3, 0], {"revisits": [F, T, T, T, T, T]}, 0, Source.STRATEGIC, 0),
-        (S, C_ONLY_Z, {"blocked": [T] * 6}, None, Source.HOLD, 0),
+        (S, C, {"blocked": [T, F, F, F, F, F]}, 4, Source.COVERAGE, 2),
+        # Coverage favourite blocked -> its best allowed move, here the strategic one.
+        (S, C_Z, {"blocked": [F, F, F, F, T, F]}, 0, Source.AGREE, 0),
+        (S, C_Z, {"blocked": [T] * 6}, None, Source.HOLD, 0),
         # No undo of the previous move by coverage: after -z (5), +z (4) is not a coverage option.
-        (S, C_ONLY_Z, {"previous_action": 5}, 0, Source.STRATEGIC, 0),
-        (S, C_ONLY_Z, {"previous_action": 4}, 4, Source.COVERAGE, 2),
+        (S, C_Z, {"previous_action": 5}, 0, Source.STRATEGIC, 0),
+        (S, C_Z, {"previous_action": 4}, 4, Source.COVERAGE, 2),
+        (S, [-1, 0.9, 0, 0, 3, 0], {"previous_action": 5}, 2, Source.COVERAGE, 1),
         # ... but the strategic agent may go back (after a detour up, the way back down).
         ([0, 0, 0, 0, 0, 10], None, {"previous_action": 4}, 5, Source.FALLBACK, 0),
         ([0, 0, 0, 0, 0, 10], [0, 0, 0, 0, 0, 3], {"previous_action": 4}, 5, Source.AGREE, 0),
         # Recently visited cells are no coverage option.
-        (S, C_ONLY_Z, {"revisits": [F, F, F, F, T, F]}, 0, Source.STRATEGIC, 0),
-        # Outage knowledge: detour only away from a predicted outage into coverage.
+        (S, C_Z, {"revisits": [F, F, F, F, T, F]}, 0, Source.STRATEGIC, 0),
+        (S, [-1, 0.9, 0, 0, 3, 0], {"revisits": [F, F, T, F, T, F]}, 1, Source.COVERAGE, 2),
+        (S, [-1, 0.9, 0, 0, 3, 0], {"revisits": [F, T, T, T, T, T]}, 0, Source.STRATEGIC, 0),
+        # Outage knowledge: no detour when the strategic move stays covered; never into outage.
         (S, C, {"outage_next": [F, F, F, F, F, F]}, 0, Source.STRATEGIC, 0),
-        (S, C, {"outage_next": [T, F, F, F, T, F]}, 0, Source.STRATEGIC, 0),
-        (S, C, {"outage_next": [T, F, F, F, F, F]}, 4, Source.COVERAGE, 2),
-        # Exact distance-to-go replaces the estimate.
-        (S, C, {"distance_to_go": [4, 6, 4, 6, 6, 6]}, 4, Source.COVERAGE, 2),
-        (S, C, {"distance_to_go": [4, 6, 4, 6, 4, 6]}, 4, Source.COVERAGE, 0),
-        (S, C, {"distance_to_go": [4, 6, 4, 6, 10, 6]}, 4, Source.COVERAGE, 6),
-        (S, C, {"distance_to_go": [4, 6, 4, 6, 10, 6], "extra_steps_used": 15}, 0, Source.STRATEGIC, 0),
-        (S, C, {"distance_to_go": [4, 6, 4, 6, 6, 6], "extra_steps_used": 19}, 0, Source.STRATEGIC, 0),
+        (S, C_Z, {"outage_next": [T, F, F, F, T, F]}, 0, Source.STRATEGIC, 0),
+        (S, C_Z, {"outage_next": [T, F, F, F, F, F]}, 4, Source.COVERAGE, 2),
+        (S, C, {"outage_next": [T, F, T, F, F, F]}, 4, Source.COVERAGE, 2),
+        # Exact distance-to-go: a move as good as the best one is free.
+        (S, C_Y, {"distance_to_go": D}, 2, Source.COVERAGE, 0),
+        (S, C_Y, {"distance_to_go": D, "extra_steps_used": 25}, 2, Source.COVERAGE, 0),
+        (S, C_Z, {"distance_to_go": D}, 4, Source.COVERAGE, 2),
+        (S, C_Z, {"distance_to_go": [4, 6, 4, 6, 4, 6]}, 4, Source.COVERAGE, 0),
+        (S, C_Z, {"distance_to_go": [4, 6, 4, 6, 10, 6]}, 4, Source.COVERAGE, 6),
+        (S, C_Z, {"distance_to_go": [4, 6, 4, 6, 10, 6], "extra_steps_used": 15}, 0, Source.STRATEGIC, 0),
+        (S, C_Z, {"distance_to_go": D, "extra_steps_used": 19}, 0, Source.STRATEGIC, 0),
         # A move with no path to the goal is no coverage option.
-        (S, C_ONLY_Z, {"distance_to_go": [4, 6, 4, 6, INF, 6]}, 0, Source.STRATEGIC, 0),
-        # Strategic move without a path: the coverage move costs nothing extra.
-        (S, C, {"distance_to_go": [INF, 6, 4, 6, 6, 6]}, 4, Source.COVERAGE, 0),
+        (S, C_Z, {"distance_to_go": [4, 6, 4, 6, INF, 6]}, 0, Source.STRATEGIC, 0),
+        # Strategic move without a path: costs count from the best move, +y is free.
+        (S, C, {"distance_to_go": [INF, 6, 4, 6, 6, 6]}, 2, Source.COVERAGE, 0),
         (S, None, {}, 0, Source.FALLBACK, 0),
         (None, C, {}, None, Source.HOLD, 0),
     ],
@@ -121,21 +130,24 @@ def test_safe_mode(s_row, c_row, kwargs, action, source, extra) -> None:
 
 
 @pytest.mark.parametrize(
-    ("kwargs", "text"),
+    ("c_row", "kwargs", "text"),
     [
-        ({"blocked": [T, F, F, F, F, F]}, "strategic favourite is blocked"),
-        ({"extra_steps_used": 19}, "detour of 2 steps exceeds budget left 1"),
-        ({}, "coverage detour: gain 4, 2 extra steps"),
+        (C, {"blocked": [T, F, F, F, F, F]}, "strategic favourite is blocked"),
+        (C, {"extra_steps_used": 25}, "every coverage move costs more than the 0 detour steps left"),
+        (C_Z, {"extra_steps_used": 19}, "no affordable coverage move gains more than the margin 0.5"),
+        (C_Z, {}, "coverage detour: gain 4, 2 extra steps"),
+        (C, {"outage_next": [F] * 6}, "strategic move stays covered"),
+        (C_Z, {"previous_action": 5, "revisits": [F, T, T, T, F, T]}, "no other coverage move allowed"),
     ],
 )
-def test_safe_mode_reasons(kwargs, text) -> None:
-    assert text in decide(S, C, SAFE, **kwargs).reason
+def test_safe_mode_reasons(c_row, kwargs, text) -> None:
+    assert text in decide(S, c_row, SAFE, **kwargs).reason
 
 
-def test_safe_budget_zero_allows_only_progress_detours() -> None:
+def test_safe_budget_zero_allows_only_free_progress() -> None:
     config = ArbiterConfig(mode="safe", detour_budget_steps=0)
-    assert decide(S, C, config).action == 0
-    assert decide(S, [-1, 0, 3, 0, 0, 0], config).action == 2
+    assert decide(S, C_Y, config).action == 0
+    assert decide(S, C_Y, config, distance_to_go=D).action == 2
 
 
 def test_safe_mode_with_26_actions() -> None:
@@ -155,20 +167,26 @@ def test_opposite_action_is_an_involution_for_26_moves() -> None:
     assert [opposite_action(opposite_action(a, 26), 26) for a in range(26)] == list(range(26))
 
 
-def test_safe_mode_random_rows_never_blocked_never_undo_by_coverage() -> None:
+def test_safe_mode_random_rows_never_blocked_never_undo_by_coverage_within_budget() -> None:
     rng = np.random.default_rng(7)
-    for _ in range(500):
-        s_row, c_row = rng.normal(size=6), rng.normal(size=6) * 3
-        blocked = rng.random(6) < 0.3
-        previous = int(rng.integers(6))
-        decision = decide(s_row, c_row, SAFE, blocked=blocked, previous_action=previous,
-                          extra_steps_used=int(rng.integers(25)))
-        if blocked.all():
-            assert decision.hold
-            continue
-        assert not blocked[decision.action]
-        if decision.source is Source.COVERAGE:
-            assert decision.action != opposite_action(previous, 6)
+    config = ArbiterConfig(mode="safe", detour_budget_steps=6)
+    for flight in range(50):
+        used, previous = 0, None
+        for _ in range(40):
+            s_row, c_row = rng.normal(size=6), rng.normal(size=6) * 3
+            blocked = rng.random(6) < 0.3
+            distance = rng.integers(3, 6, size=6).astype(float) if flight % 2 else None
+            decision = decide(s_row, c_row, config, blocked=blocked, previous_action=previous,
+                              extra_steps_used=used, distance_to_go=distance)
+            if blocked.all():
+                assert decision.hold
+                continue
+            assert not blocked[decision.action]
+            if decision.source is Source.COVERAGE and previous is not None:
+                assert decision.action != opposite_action(previous, 6)
+            used += decision.extra_steps
+            previous = decision.action
+        assert used <= 6
 
 
 def test_mode_enum() -> None:

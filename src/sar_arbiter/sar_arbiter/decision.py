@@ -18,27 +18,30 @@ knows about the state. It has two modes (``ArbiterMode``):
     1. Never move into a known obstacle or off the grid: actions in ``blocked`` are never
        chosen. If every action is blocked the UAV holds.
     2. A1 = the best strategic action among the unblocked ones.
-    3. If the coverage agent's best unblocked action is A1, take it. Otherwise A2 = the best
-       coverage action among the unblocked ones that do not undo the previous move (the
-       opposite of ``previous_action``) and do not re-enter a recently visited cell
-       (``revisits``). The strategic agent itself may always go back: after a detour,
-       the way back is often the shortest path.
-    4. Detour (take A2) only if all hold: the coverage gain Q_cov(A2) - Q_cov(A1) exceeds
-       ``arbiter.coverage_margin`` (hysteresis: near-ties keep the strategic move); when
-       ``outage_next`` is given, A1 leads into a predicted outage cell and A2 does not; and
-       the detour's extra steps fit in what is left of ``arbiter.detour_budget_steps``.
-    5. Extra steps of a detour: with ``distance_to_go`` (the exact remaining steps to the
-       goal after each action, e.g. from a BFS distance field), ``max(0, d[A2] - d[A1])``.
-       Without it, an estimate from the strategic row: 0 if Q_s(A2) is within
-       ``arbiter.progress_tolerance`` (relative) of Q_s(A1) (both moves make progress), else
-       ``arbiter.detour_step_cost`` (on the 6-neighbour grid, a step away and a step back).
+    3. If the coverage agent's best unblocked action is A1, take it (agree). If
+       ``outage_next`` is given and A1's next cell is believed covered, take A1.
+    4. Otherwise look for a coverage detour among the unblocked actions other than A1 that
+       do not undo the previous move (the opposite of ``previous_action``), do not re-enter
+       a recently visited cell (``revisits``), have a path to the goal, and (with
+       ``outage_next``) do not lead into outage either. The strategic agent itself may
+       always go back: after a detour, the way back is often the shortest path.
+    5. Each such action costs extra steps. With ``distance_to_go`` (exact moves left to the
+       goal after each action, e.g. a BFS distance field): ``d[a] - min(d)``, so a move that
+       makes as much progress as the best one costs 0. Without it, an estimate from the
+       strategic row: 1 if Q_s(a) is within ``arbiter.progress_tolerance`` (relative) of
+       Q_s(A1), else ``arbiter.detour_step_cost`` (on the 6-neighbour grid, a step away and
+       a step back); never 0, because the estimate can be wrong.
+    6. Among the actions whose cost fits in what is left of ``arbiter.detour_budget_steps``,
+       take the cheapest level first, and within it the coverage favourite, if its coverage
+       gain Q_cov(a) - Q_cov(A1) exceeds ``arbiter.coverage_margin`` (hysteresis against
+       near-ties); else the next level; else A1.
 
-    No oscillation: a coverage move either makes progress towards the goal (0 extra steps)
-    or spends detour budget, and the budget is finite, so the arbiter adds at most
-    ``detour_budget_steps`` steps to a flight and cannot make it cycle. This is exact with
-    ``distance_to_go``; with the Q-row estimate it holds as far as the estimate is right.
-    The no-undo rule also stops an A-B-A flip between two cells on consecutive steps. The
-    caller adds ``Decision.extra_steps`` to its ``extra_steps_used``.
+    No oscillation: a coverage move either makes strict progress towards the goal (cost 0,
+    only with exact ``distance_to_go``) or spends detour budget, and the budget is finite,
+    so the arbiter overrides the strategic agent only finitely often and cannot make a
+    flight cycle; afterwards the flight is as good as the strategic policy. The no-undo
+    rule also stops an A-B-A flip between two cells on consecutive steps. The caller adds
+    ``Decision.extra_steps`` to its ``extra_steps_used``.
 
 Both modes: without a strategic row the UAV holds (``Source.HOLD``, action None); without
 a coverage row it follows the strategic agent alone (``Source.FALLBACK``).
@@ -248,30 +251,34 @@ def _decide_safe(
 
     if _argmax(c_row, allowed) == a1:
         return Decision(a1, Source.AGREE, "both agents chose this action" + note)
+    if outage is not None and not outage[a1]:
+        return Decision(a1, Source.STRATEGIC, "strategic move stays covered" + note)
     candidates = allowed & ~revisits
+    candidates[a1] = False
     if previous_action is not None:
         candidates[opposite_action(int(previous_action), n)] = False
     if distance is not None:
         candidates &= np.isfinite(distance)
-    a2 = _argmax(c_row, candidates)
-    if a2 is None or a2 == a1:
+    if outage is not None:
+        candidates &= ~outage
+    if not candidates.any():
         return Decision(a1, Source.STRATEGIC, "no other coverage move allowed" + note)
-    gain = c_row[a2] - c_row[a1]
-    if gain <= config.coverage_margin:
-        why = f"coverage gain {gain:.4g} <= margin {config.coverage_margin:g}"
-        return Decision(a1, Source.STRATEGIC, why + note)
-    if outage is not None and not outage[a1]:
-        return Decision(a1, Source.STRATEGIC, "strategic move stays covered" + note)
-    if outage is not None and outage[a2]:
-        return Decision(a1, Source.STRATEGIC, "coverage move is in outage too" + note)
     if distance is not None:
-        extra = int(max(0.0, distance[a2] - distance[a1])) if np.isfinite(distance[a1]) else 0
+        cost = distance - np.min(distance[allowed])
     else:
         tolerance = config.progress_tolerance * max(abs(s_row[a1]), np.finfo(np.float32).tiny)
-        extra = 0 if s_row[a2] >= s_row[a1] - tolerance else int(config.detour_step_cost)
-    left = int(config.detour_budget_steps) - int(extra_steps_used)
-    if extra > left:
-        why = f"detour of {extra} steps exceeds budget left {max(left, 0)}"
+        cost = np.where(s_row >= s_row[a1] - tolerance, 1.0, float(config.detour_step_cost))
+    left = max(int(config.detour_budget_steps) - int(extra_steps_used), 0)
+    affordable = candidates & (cost <= left)
+    if not affordable.any():
+        why = f"every coverage move costs more than the {left} detour steps left"
         return Decision(a1, Source.STRATEGIC, why + note)
-    why = f"coverage detour: gain {gain:.4g}, {extra} extra steps"
-    return Decision(a2, Source.COVERAGE, why + note, extra)
+    # The cheapest detour that is worth it: path length before coverage.
+    for level in np.unique(cost[affordable]):
+        a2 = _argmax(c_row, affordable & (cost == level))
+        gain = c_row[a2] - c_row[a1]
+        if gain > config.coverage_margin:
+            why = f"coverage detour: gain {gain:.4g}, {int(level)} extra steps"
+            return Decision(a2, Source.COVERAGE, why + note, int(level))
+    why = f"no affordable coverage move gains more than the margin {config.coverage_margin:g}"
+    return Decision(a1, Source.STRATEGIC, why + note)
