@@ -14,7 +14,7 @@ from collections.abc import Sequence
 
 from sar_core.errors import ConfigError
 
-COMMANDS = ("world", "link", "train", "mission")
+COMMANDS = ("world", "link", "train", "mission", "bench")
 
 
 class UserError(Exception):

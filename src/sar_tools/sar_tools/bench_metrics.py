@@ -1,0 +1,134 @@
+"""Metrics of a set of flights (one method, one scenario, one seed) and 95 % CIs over seeds.
+
+Definitions (every percentage is in [0, 100]):
+
+* ``arrival_pct``, ``crash_pct``, ``timeout_pct``: share of the flights that arrived,
+  crashed, or neither (timed out, looped, or held: none of them ever arrives);
+* an *outage step* is a move into a free cell whose SNR is below the threshold; the take-off
+  cell is not counted (every method starts there), as in ``reference_paths.outage_count``;
+* ``outage_step_pct``: outage steps over all moves of all the flights (pooled);
+* ``outage_flight_pct``: share of the flights with at least one outage step;
+* ``outage_steps_mean``: outage steps per flight;
+* ``path_length_m_mean``, ``path_ratio_mean`` and ``extra_steps_mean``: over the arrived
+  flights only (a crashed or looping flight has no comparable length): the mean length, the
+  mean of length / A* length of the same destination, and the mean of moves - A* moves;
+* ``coverage_moves_mean``: moves on which the arbiter took the coverage agent's action
+  against the strategic one (0 for the exact planners).
+
+A metric with no flight to average (e.g. no arrival) is None.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from sar_core.errors import ConfigError
+from sar_core.rollout import FlightOutcome, FlightRecord
+
+# Two-sided 95 % quantiles of Student's t for 1..30 degrees of freedom.
+_T975 = (
+    12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228,
+    2.201, 2.179, 2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086,
+    2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
+)
+_Z975 = 1.959964
+
+METRICS = (
+    "arrival_pct", "crash_pct", "timeout_pct", "outage_step_pct", "outage_flight_pct",
+    "outage_steps_mean", "path_length_m_mean", "path_ratio_mean", "extra_steps_mean",
+    "coverage_moves_mean",
+)
+
+
+@dataclass(frozen=True)
+class ScoredFlight:
+    """One flight and what it is compared with: the A* optimum to the same destination."""
+
+    record: FlightRecord
+    astar_length_m: float
+    astar_steps: int
+    coverage_moves: int = 0
+
+
+def outage_steps(record: FlightRecord, snr_threshold_db: float) -> int:
+    """Moves of ``record`` into a cell whose SNR is below ``snr_threshold_db`` (NaN: solid, not counted)."""
+    if record.steps and len(record.snr_db) != len(record.cells):
+        raise ConfigError("record.snr_db", len(record.snr_db), f"one SNR per cell ({len(record.cells)})")
+    return sum(1 for snr in record.snr_db[1:] if snr < snr_threshold_db)
+
+
+def _mean(values: Sequence[float]) -> float | None:
+    return float(np.mean(values)) if len(values) else None
+
+
+def flight_metrics(flights: Sequence[ScoredFlight], snr_threshold_db: float) -> dict[str, float | None]:
+    """The metrics of the module docstring for ``flights`` (one method, scenario and seed)."""
+    n = len(flights)
+    if n == 0:
+        raise ConfigError("flights", 0, "at least one flight")
+    outcomes = [f.record.outcome for f in flights]
+    arrived = [f for f in flights if f.record.outcome is FlightOutcome.ARRIVED]
+    outage = [outage_steps(f.record, snr_threshold_db) for f in flights]
+    moves = sum(f.record.steps for f in flights)
+    return {
+        "arrival_pct": 100.0 * len(arrived) / n,
+        "crash_pct": 100.0 * outcomes.count(FlightOutcome.CRASHED) / n,
+        "timeout_pct": 100.0 * (n - len(arrived) - outcomes.count(FlightOutcome.CRASHED)) / n,
+        "outage_step_pct": 100.0 * sum(outage) / moves if moves else 0.0,
+        "outage_flight_pct": 100.0 * sum(1 for o in outage if o > 0) / n,
+        "outage_steps_mean": float(np.mean(outage)),
+        "path_length_m_mean": _mean([f.record.path_length_m for f in arrived]),
+        "path_ratio_mean": _mean([f.record.path_length_m / f.astar_length_m for f in arrived
+                                  if f.astar_length_m > 0]),
+        "extra_steps_mean": _mean([f.record.steps - f.astar_steps for f in arrived]),
+        "coverage_moves_mean": float(np.mean([f.coverage_moves for f in flights])),
+    }
+
+
+def t_quantile_975(dof: int) -> float:
+    """Two-sided 95 % quantile of Student's t with ``dof`` >= 1 degrees of freedom.
+
+    Exact to three decimals up to 30 (table); beyond, the Cornish-Fisher expansion around the
+    normal quantile, which is closer than 1e-4 there.
+    """
+    if isinstance(dof, bool) or not isinstance(dof, (int, np.integer)) or dof < 1:
+        raise ConfigError("dof", dof, "a whole number >= 1")
+    if dof <= len(_T975):
+        return _T975[dof - 1]
+    z = _Z975
+    return z + (z**3 + z) / (4 * dof) + (5 * z**5 + 16 * z**3 + 3 * z) / (96 * dof**2)
+
+
+def mean_ci95(values: Sequence[float | None]) -> tuple[float | None, float | None]:
+    """(mean, half-width of its 95 % confidence interval) over seeds, Student's t.
+
+    None values (a metric a seed could not measure) are left out; the half-width is None
+    with fewer than two values left, the mean None with none.
+    """
+    known = [float(v) for v in values if v is not None and not math.isnan(v)]
+    if not known:
+        return None, None
+    mean = float(np.mean(known))
+    if len(known) < 2:
+        return mean, None
+    sd = float(np.std(known, ddof=1))
+    return mean, t_quantile_975(len(known) - 1) * sd / math.sqrt(len(known))
+
+
+def summarize(per_seed: Sequence[Mapping[str, float | None]], flights: int) -> dict[str, object]:
+    """One method's entry of the bench JSON: each metric's mean over seeds and its ``_ci95``.
+
+    ``per_seed`` holds ``flight_metrics`` of each seed; ``flights`` is the total count.
+    """
+    if not per_seed:
+        raise ConfigError("per_seed", 0, "the metrics of at least one seed")
+    entry: dict[str, object] = {"flights": int(flights), "seeds": len(per_seed)}
+    for name in METRICS:
+        mean, half = mean_ci95([m.get(name) for m in per_seed])
+        entry[name] = mean
+        entry[name + "_ci95"] = half
+    entry["per_seed"] = [dict(m) for m in per_seed]
+    return entry

@@ -1,0 +1,323 @@
+"""The paper's evaluation (Table II) re-run: every method flies the same destinations of the same worlds.
+
+For one scenario and one seed k (``run_seed``):
+
+1. the world is the scenario's with ``world.seed + k`` and the radio map the scenario's with
+   ``radio.seed + k`` (the shadowing field): seed 0 is the shipped scenario itself, and each
+   further seed is a new obstacle layout and terrain of the same density, band, take-off and
+   base station, so that the confidence intervals over seeds cover the layout too, not only
+   the draw of destinations. This radio map is the ground truth every method is scored on;
+2. ``flights`` destinations are drawn (distinct, uniformly among the free cells reachable from
+   take-off) from a generator seeded with k;
+3. each method flies from the take-off cell to each destination:
+
+   * ``paper``: the strategic agent's paper preset (alpha 0.8, gamma 0.5, Q = 0, episodes from
+     take-off), the coverage agent's paper preset trained on the paper's radio model in its
+     usable form (``cost231-hata-clamped``, the rest of the radio section unchanged: this is
+     what the paper's agent believes, not what the UAV meets), and Algorithm 3 as printed
+     (``arbiter.mode: paper``) without the arbiter node's obstacle guard, so it can crash;
+   * ``default``: the project's defaults: the scenario's sections of the tuned agents (the
+     coverage agent trained on the true map, which is the model the nodes predict with), the
+     safe arbiter and the node's guard, with the node's step cap and revisit window
+     (``mission.*``);
+   * ``astar``: the shortest path (``reference_paths.shortest_path``);
+   * ``min_outage``: the fewest outage cells, then the shortest (``min_outage_path``).
+
+   The agents' training seeds are their configured seeds + k.
+
+Everything here is pure (no ROS) and deterministic for a given scenario, seed and budget.
+``run_bench`` runs the (scenario, seed) pairs, in parallel processes when ``jobs`` > 1.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from sar_arbiter.combined_rollout import combined_rollout
+from sar_arbiter.decision import ArbiterConfig
+from sar_arbiter.mission_tracker import MissionConfig
+from sar_core.errors import ConfigError
+from sar_core.grid import Cell
+from sar_core.radio_map import RadioConfig, compute_radio_map
+from sar_core.reachability import reachable_mask, sample_destinations
+from sar_core.reference_paths import min_outage_path, path_length_m, shortest_path
+from sar_core.rollout import FlightOutcome, FlightRecord
+from sar_core.scenario import Scenario, load_scenario
+from sar_core.world import World, build_world
+from sar_core.world_io import export_npz
+from sar_coverage.coverage_agent import CoverageAgent, CoverageConfig
+from sar_coverage.radio_map_estimate import PREFIX as ESTIMATE_PREFIX
+from sar_coverage.radio_map_estimate import RadioEstimateConfig
+from sar_planner.strategic_agent import StrategicAgent, StrategicConfig
+
+from sar_tools.bench_metrics import ScoredFlight, flight_metrics, summarize
+from sar_tools.cmd_train import agent_config
+
+PAPER_SCENARIOS = ("900mhz-5pct", "1800mhz-15pct", "2100mhz-30pct")
+METHODS = ("paper", "default", "astar", "min_outage")
+AGENT_METHODS = ("paper", "default")
+PAPER_RADIO_MODEL = "cost231-hata-clamped"
+# First word of the seed sequence of the destination draw, so that it is a stream of its own.
+DESTINATION_STREAM = 6
+
+
+@dataclass(frozen=True)
+class TrainingBudget:
+    """Training budgets that replace the agents' configured ones (None: keep the config's)."""
+
+    strategic_episodes: int | None = None
+    coverage_episodes: int | None = None
+
+    def apply(self, config: Any, episodes: int | None) -> Any:
+        return config if episodes is None else dataclasses.replace(config, episodes=episodes)
+
+
+# ``--quick``: enough training for sane flights on a 100 x 100 x 10 grid in a few seconds.
+QUICK_BUDGET = TrainingBudget(strategic_episodes=1000, coverage_episodes=1000)
+
+
+@dataclass(frozen=True)
+class BenchSettings:
+    """What ``run_seed`` flies."""
+
+    flights: int = 100
+    budget: TrainingBudget = field(default_factory=TrainingBudget)
+    export_dir: Path | None = None   # write <scenario>-seed<k>.npz here
+    keep_maps: bool = False          # keep the arrays the example-path figure draws
+
+    def __post_init__(self) -> None:
+        if isinstance(self.flights, bool) or not isinstance(self.flights, int) or self.flights < 1:
+            raise ConfigError("--flights", self.flights, "a whole number >= 1")
+
+
+@dataclass(frozen=True)
+class BenchFlight:
+    """One flight of one method to one destination."""
+
+    scenario: str
+    seed: int
+    method: str
+    destination_cell: Cell
+    scored: ScoredFlight
+    paper_model_outage_steps: int   # outage steps by the paper's radio model (what it believes)
+
+    @property
+    def record(self) -> FlightRecord:
+        return self.scored.record
+
+    def to_json(self) -> dict[str, Any]:
+        r = self.record
+        return {
+            "scenario": self.scenario, "seed": self.seed, "method": self.method,
+            "destination_cell": list(self.destination_cell),
+            "cells": [list(c) for c in r.cells],
+            "snr_db": [round(v, 3) if np.isfinite(v) else None for v in r.snr_db],
+            "outcome": r.outcome.value,
+        }
+
+
+@dataclass(frozen=True)
+class SeedMaps:
+    """What the example-path figure draws of one (scenario, seed)."""
+
+    occupied: npt.NDArray[np.bool_]
+    snr_db: npt.NDArray[np.float32]
+
+
+@dataclass(frozen=True)
+class SeedRun:
+    """All flights of one (scenario, seed) and how long each part took."""
+
+    scenario: str
+    seed: int
+    f_mhz: float
+    obstacle_density: float
+    snr_threshold_db: float
+    flights: list[BenchFlight]
+    timings_s: dict[str, float]
+    maps: SeedMaps | None = None
+
+    def of(self, method: str) -> list[BenchFlight]:
+        return [f for f in self.flights if f.method == method]
+
+
+@dataclass(frozen=True)
+class MethodSetup:
+    """The trained pair of agents and the arbiter rule of one agent method."""
+
+    strategic: StrategicAgent
+    coverage: CoverageAgent
+    arbiter: ArbiterConfig
+    guard: bool
+
+
+def seed_world(scenario: Scenario, seed: int) -> tuple[World, RadioConfig]:
+    """The world and the (true) radio config of ``scenario`` for bench seed ``seed``."""
+    world = build_world(dataclasses.replace(scenario.world, seed=scenario.world.seed + seed))
+    radio = scenario.section(RadioConfig, "radio.")
+    return world, dataclasses.replace(radio, seed=radio.seed + seed)
+
+
+def _setup(method: str, scenario: Scenario, world: World, radio_map: Any, seed: int,
+           budget: TrainingBudget) -> tuple[MethodSetup, float]:
+    paper = method == "paper"
+    strategic = agent_config(scenario, StrategicConfig, StrategicConfig.PREFIX, paper)
+    strategic = budget.apply(dataclasses.replace(strategic, seed=strategic.seed + seed),
+                             budget.strategic_episodes)
+    coverage = agent_config(scenario, CoverageConfig, CoverageConfig.PREFIX, paper)
+    coverage = budget.apply(dataclasses.replace(coverage, seed=coverage.seed + seed),
+                            budget.coverage_episodes)
+    arbiter = scenario.section(ArbiterConfig, "arbiter.")
+    if paper:
+        arbiter = dataclasses.replace(arbiter, mode="paper")
+    estimate = scenario.section(RadioEstimateConfig, ESTIMATE_PREFIX)
+    t0 = time.perf_counter()
+    coverage_agent = CoverageAgent.from_world(world, radio_map, coverage, estimate)
+    coverage_agent.train()
+    setup = MethodSetup(StrategicAgent.from_world(world, strategic), coverage_agent, arbiter, guard=not paper)
+    return setup, time.perf_counter() - t0
+
+
+def _path_record(cells: list[Cell], snr_db: npt.NDArray[np.float32], cell_size_m: float) -> FlightRecord:
+    return FlightRecord(
+        cells=cells, outcome=FlightOutcome.ARRIVED, steps=len(cells) - 1,
+        path_length_m=path_length_m(cells, cell_size_m), snr_db=[float(snr_db[c]) for c in cells],
+    )
+
+
+def run_seed(scenario_name: str, seed: int, settings: BenchSettings) -> SeedRun:
+    """Fly every method of ``METHODS`` to ``settings.flights`` destinations of one (scenario, seed)."""
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    scenario = load_scenario(scenario_name)
+    world, radio = seed_world(scenario, seed)
+    truth = compute_radio_map(world, radio)
+    paper_map = compute_radio_map(world, dataclasses.replace(radio, model=PAPER_RADIO_MODEL))
+    threshold = radio.snr_threshold_db
+    with np.errstate(invalid="ignore"):
+        outage = ~(truth.snr_db >= threshold) & ~world.occupied
+    timings["world_and_radio"] = time.perf_counter() - t0
+    if settings.export_dir is not None:
+        settings.export_dir.mkdir(parents=True, exist_ok=True)
+        export_npz(settings.export_dir / f"{scenario.name}-seed{seed}.npz", world, truth, radio)
+
+    mission = scenario.section(MissionConfig, "mission.")
+    setups: dict[str, MethodSetup] = {}
+    timings["coverage_training"] = 0.0
+    for method in AGENT_METHODS:
+        belief_map = paper_map if method == "paper" else truth
+        setups[method], spent = _setup(method, scenario, world, belief_map, seed, settings.budget)
+        timings["coverage_training"] += spent
+
+    reachable = reachable_mask(world, setups["default"].strategic.config.connectivity)
+    rng = np.random.default_rng(np.random.SeedSequence([DESTINATION_STREAM, seed]))
+    goals = sample_destinations(world, settings.flights, rng, distinct=True, reachable=reachable)
+    cell_size_m = world.grid.cell_size_m
+    flights: list[BenchFlight] = []
+    timings["strategic_training"] = timings["reference_paths"] = timings["flights"] = 0.0
+
+    def add(method: str, goal: Cell, record: FlightRecord, astar: FlightRecord, coverage_moves: int = 0,
+            ) -> None:
+        scored = ScoredFlight(record, astar.path_length_m, astar.steps, coverage_moves)
+        own = sum(1 for c in record.cells[1:] if paper_map.snr_db[c] < threshold)
+        flights.append(BenchFlight(scenario.name, seed, method, goal, scored, own))
+
+    for goal in goals:
+        t = time.perf_counter()
+        astar_cells = shortest_path(world.occupied, world.takeoff_cell, goal)
+        outage_cells = min_outage_path(world.occupied, outage, world.takeoff_cell, goal)
+        if astar_cells is None or outage_cells is None:
+            raise ConfigError("destination", goal, "a cell reachable from take-off")
+        astar = _path_record(astar_cells, truth.snr_db, cell_size_m)
+        add("astar", goal, astar, astar)
+        add("min_outage", goal, _path_record(outage_cells, truth.snr_db, cell_size_m), astar)
+        timings["reference_paths"] += time.perf_counter() - t
+        for method in AGENT_METHODS:
+            setup = setups[method]
+            t = time.perf_counter()
+            q = setup.strategic.train(goal).q
+            timings["strategic_training"] += time.perf_counter() - t
+            t = time.perf_counter()
+            flight = combined_rollout(
+                q, setup.coverage.q_table, world.occupied, world.takeoff_cell, goal, setup.arbiter,
+                mission.max_steps, snr_db=truth.snr_db, revisit_window_steps=mission.revisit_window_steps,
+                guard=setup.guard, cell_size_m=cell_size_m,
+            )
+            timings["flights"] += time.perf_counter() - t
+            add(method, goal, flight.record, astar, flight.coverage_moves)
+    timings["total"] = time.perf_counter() - t0
+    maps = SeedMaps(world.occupied, truth.snr_db) if settings.keep_maps and seed == 0 else None
+    return SeedRun(scenario.name, seed, radio.f_mhz, scenario.world.obstacle_density, threshold, flights,
+                   timings, maps)
+
+
+def run_bench(
+    scenarios: Sequence[str], seeds: int, settings: BenchSettings, jobs: int = 1,
+    progress: Callable[[SeedRun], None] | None = None,
+) -> list[SeedRun]:
+    """``run_seed`` for every scenario and seed 0 .. ``seeds`` - 1, in ``jobs`` processes.
+
+    The result is in (scenario, seed) order and the same for any ``jobs``.
+    """
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
+        raise ConfigError("--seeds", seeds, "a whole number >= 1")
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ConfigError("--jobs", jobs, "a whole number >= 1")
+    for name in scenarios:
+        load_scenario(name)  # fail early, in this process, on a bad name
+    pairs = [(name, seed) for name in scenarios for seed in range(seeds)]
+    if jobs == 1:
+        runs = []
+        for name, seed in pairs:
+            runs.append(run_seed(name, seed, settings))
+            if progress is not None:
+                progress(runs[-1])
+        return runs
+    with ProcessPoolExecutor(max_workers=min(jobs, len(pairs))) as pool:
+        futures = [pool.submit(run_seed, name, seed, settings) for name, seed in pairs]
+        runs = []
+        for future in futures:
+            runs.append(future.result())
+            if progress is not None:
+                progress(runs[-1])
+    return runs
+
+
+def results_json(runs: Sequence[SeedRun], paths: bool = False) -> dict[str, Any]:
+    """The bench JSON: ``{"scenarios": [{"name", "f_mhz", "obstacle_density", "methods": {...}}]}``.
+
+    Each method entry holds the metrics of ``bench_metrics`` (mean over seeds and ``_ci95``);
+    ``paper`` also holds ``paper_model_outage_step_pct``, its outage by the radio model it was
+    trained on. ``paths`` adds the top-level ``flights`` list.
+    """
+    out: dict[str, Any] = {"scenarios": []}
+    names = list(dict.fromkeys(r.scenario for r in runs))
+    for name in names:
+        mine = [r for r in runs if r.scenario == name]
+        entry: dict[str, Any] = {
+            "name": name, "f_mhz": mine[0].f_mhz, "obstacle_density": mine[0].obstacle_density,
+            "snr_threshold_db": mine[0].snr_threshold_db, "seeds": [r.seed for r in mine], "methods": {},
+        }
+        for method in METHODS:
+            per_seed = [flight_metrics([f.scored for f in r.of(method)], r.snr_threshold_db) for r in mine]
+            total = sum(len(r.of(method)) for r in mine)
+            entry["methods"][method] = summarize(per_seed, total)
+        own = []
+        for r in mine:
+            flights = r.of("paper")
+            moves = sum(f.record.steps for f in flights)
+            own.append(100.0 * sum(f.paper_model_outage_steps for f in flights) / moves if moves else 0.0)
+        entry["methods"]["paper"]["paper_model_outage_step_pct"] = float(np.mean(own))
+        entry["timings_s"] = {key: float(sum(r.timings_s[key] for r in mine)) for key in mine[0].timings_s}
+        out["scenarios"].append(entry)
+    if paths:
+        out["flights"] = [f.to_json() for r in runs for f in r.flights]
+    return out

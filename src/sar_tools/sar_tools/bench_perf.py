@@ -1,0 +1,183 @@
+"""``sar-uav bench perf``: how fast the pieces are on this machine, measured in one run.
+
+* Q-updates per second of the numba engine (``sar_core.qlearning.run_episodes``) and of its
+  plain-Python twin (``plain_python_run_episodes``, the same algorithm and random stream) on
+  the strategic task of the default grid at 30 % obstacles, and their ratio. The engine runs
+  first once to compile (or load its cache), so its figure is the warm speed.
+* The time to train one destination: ``StrategicAgent.train`` with the tuned defaults on that
+  world, the mean and the largest over a few destinations.
+* The time to compute the SNR map of that world (``compute_radio_map``), warm, the median.
+* Only when the ROS suite is built (the four node executables are in the install): the wall
+  time of one end-to-end mission (``sar-uav mission`` as a subprocess, the scenario's default
+  speed factor). The ROS decision latency is not measured here (no benchmark of it exists yet).
+
+Timings are printed, never asserted. The machine's core count is part of every result.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from sar_core.qlearning import plain_python_run_episodes, run_episodes
+from sar_core.radio_map import RadioConfig, compute_radio_map
+from sar_core.reachability import sample_destinations
+from sar_core.scenario import load_scenario
+from sar_core.world import build_world
+from sar_planner.strategic_agent import StrategicAgent, StrategicConfig
+
+PERF_SCENARIO = "2100mhz-30pct"
+MISSION_SCENARIO = "900mhz-5pct"
+# Episodes of each timing run: the engine's is long enough to last a good fraction of a
+# second, the plain loop's short enough to finish in a few seconds.
+ENGINE_EPISODES = 4000
+PLAIN_EPISODES = 40
+TRAIN_DESTINATIONS = 5
+RADIO_REPEATS = 3
+MISSION_TIMEOUT_S = 600.0
+
+
+def _strategic_task(agent: StrategicAgent, goal: tuple[int, int, int], episodes: int, seed: int) -> tuple:
+    """The arrays of ``episodes`` strategic episodes from take-off to ``goal`` (zeros Q)."""
+    reward = agent.reward_table(goal)
+    q = np.zeros(agent.next_state.shape, dtype=np.float32)
+    starts = np.full(episodes, agent.takeoff_state, dtype=np.int32)
+    goals = np.full(episodes, agent.grid.flat_index(goal), dtype=np.int32)
+    config = StrategicConfig.paper(seed=seed, episodes=episodes)
+    return q, agent.next_state, reward, agent.terminal, starts, goals, config.arrival_reward, config
+
+
+def q_update_rates() -> dict[str, float]:
+    """Q-updates/s of the engine and of the plain-Python loop, and their ratio."""
+    world = build_world(load_scenario(PERF_SCENARIO).world)
+    agent = StrategicAgent.from_world(world, StrategicConfig())
+    goal = sample_destinations(world, 1, np.random.default_rng(0))[0]
+    run_episodes(*_strategic_task(agent, goal, 10, 1), seed=1)  # compile, or load the cache
+    task = _strategic_task(agent, goal, ENGINE_EPISODES, 2)
+    t0 = time.perf_counter()
+    engine = run_episodes(*task, seed=2)
+    engine_s = time.perf_counter() - t0
+    task = _strategic_task(agent, goal, PLAIN_EPISODES, 3)
+    t0 = time.perf_counter()
+    plain = plain_python_run_episodes(*task, seed=3)
+    plain_s = time.perf_counter() - t0
+    engine_rate = engine.updates / engine_s
+    plain_rate = plain.updates / plain_s
+    return {
+        "engine_updates_per_s": engine_rate, "engine_updates": float(engine.updates),
+        "plain_python_updates_per_s": plain_rate, "plain_python_updates": float(plain.updates),
+        "engine_over_plain": engine_rate / plain_rate,
+    }
+
+
+def train_times() -> dict[str, float]:
+    """Seconds to train one destination with the tuned defaults (default grid, 30 % obstacles)."""
+    world = build_world(load_scenario(PERF_SCENARIO).world)
+    agent = StrategicAgent.from_world(world, StrategicConfig())
+    goals = sample_destinations(world, TRAIN_DESTINATIONS + 1, np.random.default_rng(1), distinct=True)
+    agent.train(goals[0])  # compile / load the kernels first
+    times = [agent.train(g).train_time_s for g in goals[1:]]
+    return {"train_one_destination_s_mean": float(np.mean(times)), "train_one_destination_s_max": max(times),
+            "train_destinations": float(len(times)), "strategic_episodes": float(agent.config.episodes)}
+
+
+def radio_map_time() -> dict[str, float]:
+    """Median warm time of the SNR map of the 30 % world with its scenario's radio section."""
+    scenario = load_scenario(PERF_SCENARIO)
+    world = build_world(scenario.world)
+    radio = scenario.section(RadioConfig, "radio.")
+    compute_radio_map(world, radio)
+    times = []
+    for _ in range(RADIO_REPEATS):
+        t0 = time.perf_counter()
+        compute_radio_map(world, radio)
+        times.append(time.perf_counter() - t0)
+    return {"snr_map_s": statistics.median(times)}
+
+
+def ros_suite_missing() -> str:
+    """Why the end-to-end figures cannot be measured here ('' when they can)."""
+    try:
+        from sar_tools.mission_runner import MISSION_NODES, NodeStartError, find_executable
+    except ImportError as error:
+        return f"the ROS suite is not importable ({error})"
+    for package, executable in MISSION_NODES:
+        try:
+            find_executable(package, executable)
+        except NodeStartError as error:
+            return str(error)
+    return ""
+
+
+def mission_time() -> dict[str, Any]:
+    """Wall time of one ``sar-uav mission`` (default goal, default speed factor), or why not measured."""
+    missing = ros_suite_missing()
+    if missing:
+        return {"mission_measured": False, "mission_note": missing}
+    with tempfile.TemporaryDirectory(prefix="sar-bench-perf-") as tmp:
+        report = Path(tmp) / "mission.json"
+        command = [sys.executable, "-m", "sar_tools.cli", "mission", "--scenario", MISSION_SCENARIO,
+                   "--json", str(report)]
+        t0 = time.perf_counter()
+        try:
+            done = subprocess.run(
+                command, capture_output=True, text=True, timeout=MISSION_TIMEOUT_S, check=False
+            )
+        except subprocess.TimeoutExpired:
+            return {"mission_measured": False, "mission_note": f"no result within {MISSION_TIMEOUT_S:g} s"}
+        wall_s = time.perf_counter() - t0
+        if not report.is_file():
+            tail = (done.stderr or done.stdout).strip().splitlines()[-1:] or [f"exit code {done.returncode}"]
+            return {"mission_measured": False, "mission_note": f"sar-uav mission failed: {tail[0]}"}
+        data = json.loads(report.read_text(encoding="utf-8"))
+    return {
+        "mission_measured": True, "mission_scenario": MISSION_SCENARIO,
+        "mission_outcome": data.get("outcome", data.get("state", "")),
+        "mission_wall_s": wall_s, "mission_wall_time_s": data.get("wall_time_s", {}),
+    }
+
+
+def measure(with_mission: bool = True) -> dict[str, Any]:
+    """Every figure of the module docstring, with the machine's core count."""
+    figures: dict[str, Any] = {"cpu_count": os.cpu_count() or 0}
+    figures.update(q_update_rates())
+    figures.update(train_times())
+    figures.update(radio_map_time())
+    if with_mission:
+        figures.update(mission_time())
+    else:
+        figures.update({"mission_measured": False, "mission_note": "skipped (--no-mission)"})
+    figures["decision_latency_measured"] = False
+    figures["decision_latency_note"] = "no ROS decision-latency benchmark exists yet"
+    return figures
+
+
+def perf_table(figures: dict[str, Any]) -> str:
+    """The figures as a markdown table for people."""
+    rows = [
+        ("machine cores", f"{figures['cpu_count']}"),
+        ("Q-updates/s, numba engine", f"{figures['engine_updates_per_s'] / 1e6:.1f} M"),
+        ("Q-updates/s, plain Python loop", f"{figures['plain_python_updates_per_s'] / 1e6:.3f} M"),
+        ("engine / plain Python", f"{figures['engine_over_plain']:.0f} x"),
+        ("train one destination (default grid, 30 %, tuned defaults)",
+         f"{figures['train_one_destination_s_mean']:.2f} s mean, "
+         f"{figures['train_one_destination_s_max']:.2f} s max "
+         f"({figures['strategic_episodes']:.0f} episodes)"),
+        ("SNR map (100 x 100 x 10, warm)", f"{figures['snr_map_s']:.3f} s"),
+    ]
+    if figures.get("mission_measured"):
+        rows.append(("end-to-end mission wall time", f"{figures['mission_wall_s']:.1f} s "
+                     f"({figures['mission_scenario']}, {figures['mission_outcome']})"))
+    else:
+        rows.append(("end-to-end mission wall time", f"not measured: {figures['mission_note']}"))
+    rows.append(("ROS decision latency p50 / p99", f"not measured: {figures['decision_latency_note']}"))
+    lines = ["| figure | value |", "|---|---|"] + [f"| {name} | {value} |" for name, value in rows]
+    return "\n".join(lines) + "\n"
