@@ -1,0 +1,291 @@
+"""The ``arbiter`` node: pairs the two agents' proposals for one pose and sends the next setpoint.
+
+Subscribes ``goal``, ``pose``, ``link``, ``strategic/proposal``, ``coverage/proposal``;
+publishes ``setpoint``, ``decision``, ``path/flown``, ``status`` and ``markers``
+(docs/nodes.md has the table with types, QoS and rates).
+
+Flow of one flight:
+
+1. A goal arrives; it is refused (logged, counted, ``status`` says why) unless it is in the
+   ``map`` frame, finite, inside the region, in a free cell and reachable from take-off
+   (the same check as the strategic agent's, on the same deterministic world). A valid goal
+   replaces the current one, also during a flight.
+2. Each pose is checked for a crash (occupied cell) and arrival (goal cell).
+3. When the UAV is at its current setpoint (or has none yet), the pose is a decision point:
+   the arbiter waits for the strategic and the coverage proposal that carry that pose's stamp,
+   then applies ``sar_arbiter.decision.decide`` (``arbiter.mode`` paper or safe).
+4. ``FlightArbiter`` adds the facts of the flight (blocked moves, exact moves to the goal,
+   revisits, detour budget) and a guard that holds in both modes: a setpoint never leaves the
+   region or enters a known obstacle. If the chosen move would, the best allowed strategic
+   move is flown instead, and with no allowed move the flight ends as ``stuck``.
+5. The flight ends at arrival, crash, ``mission.max_steps`` moves or stuck; no setpoint
+   follows. The final status carries the flown cells and the SNR measured at each step.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import OrderedDict
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path
+from rclpy.node import Node
+from sar_core.errors import ConfigError
+from sar_core.grid import Cell
+from sar_core.radio_map import RadioConfig, compute_radio_map
+from sar_core.reachability import reachable_mask
+from sar_core.world import WorldConfig, build_world
+from sar_planner.goal_validation import goal_cell
+from sar_planner.strategic_agent import StrategicConfig
+from sar_ros.encoding import (
+    Proposal,
+    decode_link,
+    decode_proposal,
+    encode_pose,
+    encode_status,
+    ns_to_stamp,
+    pose_refusal_reason,
+    position_of,
+    stamp_to_ns,
+)
+from sar_ros.node_main import run_node
+from sar_ros.parameters import ConfigParameters, ConfigSection
+from sar_ros.qos import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from visualization_msgs.msg import MarkerArray
+
+from sar_arbiter.decision import ArbiterConfig
+from sar_arbiter.flight_arbiter import FlightArbiter
+from sar_arbiter.markers import world_markers
+from sar_arbiter.mission_tracker import MissionConfig, Outcome
+from sar_ros import topics
+
+STRATEGIC = "strategic"
+COVERAGE = "coverage"
+
+
+class ArbiterNode(Node):
+    """Decides each move from the two proposals and tracks the flight."""
+
+    NODE_NAME = "arbiter"
+
+    def __init__(self) -> None:
+        super().__init__(self.NODE_NAME)
+        self.params = ConfigParameters(self, [
+            ConfigSection(WorldConfig, "world.", read_only=True),
+            ConfigSection(RadioConfig, "radio.", read_only=True),
+            # Only strategic.connectivity is used: the action set of the proposals.
+            ConfigSection(StrategicConfig, StrategicConfig.PREFIX, read_only=True),
+            ConfigSection(ArbiterConfig, "arbiter."),
+            ConfigSection(MissionConfig, "mission."),
+        ])
+        self.params.add_listener(self._on_config)
+        connectivity = self.params.get(StrategicConfig).connectivity
+        self.world = build_world(self.params.get(WorldConfig))
+        self.reachable = reachable_mask(self.world, connectivity)
+        radio = self.params.get(RadioConfig)
+        self.flight = FlightArbiter(
+            self.world, connectivity, self.params.get(ArbiterConfig), self.params.get(MissionConfig),
+            radio.snr_threshold_db,
+        )
+        self.tracker = self.flight.tracker
+        self.action_names = self.flight.action_names
+
+        self._setpoint_cell: Cell | None = None
+        # Decision points (pose stamps at the setpoint) -> the proposals received for them.
+        self._pending: OrderedDict[int, dict[str, Proposal]] = OrderedDict()
+        self._pending_cell: dict[int, Cell] = {}
+        self.refused_goals = 0
+        self.last_refusal = ""
+        self.bad_messages = 0
+        self.state_override = ""
+
+        self._setpoint_pub = self.create_publisher(PoseStamped, topics.SETPOINT, COMMAND_QOS)
+        self._decision_pub = self.create_publisher(String, topics.DECISION, COMMAND_QOS)
+        self._flown_pub = self.create_publisher(Path, topics.PATH_FLOWN, LATCHED_QOS)
+        self._status_pub = self.create_publisher(DiagnosticArray, topics.STATUS, LATCHED_QOS)
+        self._markers_pub = self.create_publisher(MarkerArray, topics.MARKERS, LATCHED_QOS)
+        radio_map = compute_radio_map(self.world, radio)
+        now = self.get_clock().now().to_msg()
+        self._markers_pub.publish(world_markers(now, self.world, radio_map.snr_db, radio.snr_threshold_db))
+
+        self.create_subscription(PoseStamped, topics.GOAL, self._on_goal, COMMAND_QOS)
+        self.create_subscription(PoseStamped, topics.POSE, self._on_pose, SENSOR_QOS)
+        self.create_subscription(JointState, topics.LINK, self._on_link, SENSOR_QOS)
+        self.create_subscription(
+            JointState, topics.STRATEGIC_PROPOSAL, lambda m: self._on_proposal(STRATEGIC, m), COMMAND_QOS
+        )
+        self.create_subscription(
+            JointState, topics.COVERAGE_PROPOSAL, lambda m: self._on_proposal(COVERAGE, m), COMMAND_QOS
+        )
+        self._publish_status()
+        self.get_logger().info(f"ready: mode {self.params.get(ArbiterConfig).mode}, world {self.world.shape}")
+
+    # --- inputs --------------------------------------------------------------------------
+
+    def _on_config(self, config: object) -> None:
+        if isinstance(config, MissionConfig):
+            self.tracker.config = config
+        elif isinstance(config, ArbiterConfig):
+            self.flight.arbiter = config
+        self._publish_status()
+
+    def _on_goal(self, msg: PoseStamped) -> None:
+        reason = pose_refusal_reason(msg, self.world.grid)
+        cell: Cell | None = None
+        if reason is None:
+            try:
+                cell = goal_cell(self.world, self.reachable, position_of(msg))
+            except ConfigError as error:
+                reason = str(error)
+        if reason is not None:
+            self.refused_goals += 1
+            self.last_refusal = reason
+            self.state_override = "refused"
+            self.get_logger().warning(f"goal refused: {reason}")
+            self._publish_status()
+            return
+        self.state_override = ""
+        self.flight.start(cell)
+        self._pending.clear()
+        self._pending_cell.clear()
+        self.get_logger().info(f"goal accepted: cell {list(cell)}")
+        self._publish_status()
+
+    def _on_pose(self, msg: PoseStamped) -> None:
+        if self.tracker.outcome is not Outcome.FLYING:
+            return
+        position = position_of(msg)
+        grid = self.world.grid
+        cell = grid.cell_of(position) if grid.contains_position(position) else None
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        if self.tracker.observe(cell, stamp_ns).final:
+            self._end_flight()
+            return
+        if self._setpoint_cell is not None and self._setpoint_cell != cell:
+            return
+        target = grid.cell_center_m(cell)
+        at_setpoint = self._setpoint_cell is None or (
+            float(np.linalg.norm(position - target)) <= self.tracker.config.reach_tolerance_m
+        )
+        if at_setpoint:
+            self._pending[stamp_ns] = {}
+            self._pending_cell[stamp_ns] = cell
+            while len(self._pending) > self.tracker.config.pairing_window:
+                old, _ = self._pending.popitem(last=False)
+                self._pending_cell.pop(old, None)
+
+    def _on_link(self, msg: JointState) -> None:
+        try:
+            sample = decode_link(msg)
+        except ConfigError as error:
+            self._count_bad("link", error)
+            return
+        self.tracker.record_link(sample.stamp_ns, sample.snr_db)
+
+    def _on_proposal(self, source: str, msg: JointState) -> None:
+        try:
+            proposal = decode_proposal(msg, self.action_names)
+        except ConfigError as error:
+            self._count_bad(f"{source}/proposal", error)
+            return
+        slot = self._pending.get(proposal.stamp_ns)
+        if slot is None or self.tracker.outcome is not Outcome.FLYING:
+            return
+        slot[source] = proposal
+        if STRATEGIC in slot and COVERAGE in slot:
+            self._decide(proposal.stamp_ns, self._pending_cell[proposal.stamp_ns], slot)
+
+    def _count_bad(self, topic: str, error: ConfigError) -> None:
+        self.bad_messages += 1
+        self.get_logger().warning(f"ignored a bad {topic} message: {error}", throttle_duration_sec=5.0)
+
+    # --- deciding ------------------------------------------------------------------------
+
+    def _decide(self, stamp_ns: int, cell: Cell, proposals: dict[str, Proposal]) -> None:
+        strategic, coverage = proposals[STRATEGIC], proposals[COVERAGE]
+        move = self.flight.choose(
+            cell, strategic.q_values, coverage.q_values, strategic.action, coverage.action
+        )
+        self._pending.clear()
+        self._pending_cell.clear()
+        outcome = self.flight.record(stamp_ns, cell, move)
+        decision = move.decision
+        if move.next_cell is None or decision.action is None:
+            self.get_logger().error(f"stopping at {list(cell)}: {decision.reason}")
+            self._end_flight()
+            return
+        grid = self.world.grid
+        self._setpoint_cell = move.next_cell
+        self._setpoint_pub.publish(encode_pose(ns_to_stamp(stamp_ns), grid.cell_center_m(move.next_cell)))
+        self._decision_pub.publish(String(data=json.dumps({
+            "stamp": stamp_ns / 1e9,
+            "cell": list(cell),
+            "action": self.action_names[decision.action],
+            "next_cell": list(move.next_cell),
+            "source": decision.source.value,
+            "reason": decision.reason,
+        })))
+        if outcome.final:
+            self._end_flight()
+            return
+        self._publish_flown()
+        self._publish_status()
+
+    # --- outputs -------------------------------------------------------------------------
+
+    def _end_flight(self) -> None:
+        self._pending.clear()
+        self._pending_cell.clear()
+        summary = self.tracker.summary()
+        self.get_logger().info(
+            f"flight ended: {summary['state']} ({summary['end_reason']}), {summary['steps']} steps, "
+            f"{summary['outage_steps']} in outage"
+        )
+        self._publish_flown()
+        self._publish_status(final=True)
+
+    def _publish_flown(self) -> None:
+        path = Path()
+        path.header.frame_id = topics.MAP_FRAME
+        path.header.stamp = self.get_clock().now().to_msg()
+        grid = self.world.grid
+        steps = self.tracker.steps
+        path.poses = [encode_pose(ns_to_stamp(s.stamp_ns), grid.cell_center_m(s.cell)) for s in steps]
+        self._flown_pub.publish(path)
+
+    def _publish_status(self, final: bool = False) -> None:
+        values: dict[str, object] = dict(self.tracker.summary())
+        if self.state_override and self.tracker.outcome is not Outcome.FLYING:
+            values["state"] = self.state_override
+        values.update({
+            "mode": self.params.get(ArbiterConfig).mode,
+            "refused_goals": self.refused_goals,
+            "last_refusal_reason": self.last_refusal,
+            "bad_messages": self.bad_messages,
+            "detour_steps_used": self.flight.extra_steps_used,
+        })
+        if final:
+            steps = self.tracker.steps
+            values["flown_cells"] = [list(s.cell) for s in steps]
+            values["step_snr_db"] = [None if math.isnan(s.snr_db) else round(s.snr_db, 3) for s in steps]
+            values["step_sources"] = [s.source for s in steps]
+        level = DiagnosticStatus.OK
+        if self.tracker.outcome in (Outcome.CRASHED, Outcome.STUCK):
+            level = DiagnosticStatus.ERROR
+        elif self.tracker.outcome is Outcome.TIMED_OUT or self.state_override:
+            level = DiagnosticStatus.WARN
+        now = self.get_clock().now().to_msg()
+        self._status_pub.publish(encode_status(now, self.get_name(), values, level, str(values["state"])))
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(ArbiterNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,133 @@
+"""One flight's decisions: the rule of ``sar_arbiter.decision`` plus what only the flight knows.
+
+Pure (no rclpy); the arbiter node feeds it, and so do the offline tests and the benchmark.
+For each decision point it assembles the facts ``decide`` takes (blocked moves, the exact
+moves-to-goal of every next cell, revisits, the previous action, the detour budget spent),
+applies the rule, and then the guard that holds in both modes: a move never leaves the
+region or enters a known obstacle. It also keeps the ``MissionTracker`` of the flight.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from sar_core.actions import action_deltas, action_names
+from sar_core.grid import Cell
+from sar_core.world import World
+
+from sar_arbiter.decision import ArbiterConfig, Decision, Source, decide
+from sar_arbiter.mission_tracker import MissionConfig, MissionTracker, Outcome
+from sar_arbiter.steps_to_goal import moves_to_goal
+
+
+@dataclass(frozen=True)
+class Move:
+    """A decided move: the action, the cell it leads to, and why."""
+
+    decision: Decision
+    next_cell: Cell | None   # None: no move (the flight ends as stuck)
+
+
+def prefer_proposed(q_row: npt.ArrayLike, action: int | None) -> npt.NDArray[np.float64]:
+    """``q_row`` (float64) with ``action`` made the unique argmax if it is one of tied maxima."""
+    row = np.array(q_row, dtype=np.float64)
+    if action is not None and 0 <= action < row.size and row[action] == row.max():
+        row[action] = np.nextafter(row[action], np.inf)
+    return row
+
+
+class FlightArbiter:
+    """Decision state of the current flight over ``world``."""
+
+    def __init__(
+        self, world: World, connectivity: int, arbiter: ArbiterConfig, mission: MissionConfig,
+        snr_threshold_db: float,
+    ) -> None:
+        self.world = world
+        self.connectivity = connectivity
+        self.arbiter = arbiter
+        self.deltas = action_deltas(connectivity)
+        self.action_names = action_names(connectivity)
+        self.tracker = MissionTracker(world, mission, snr_threshold_db)
+        self._moves_to_goal: npt.NDArray[np.float64] | None = None
+        self.previous_action: int | None = None
+        self.extra_steps_used = 0
+
+    def start(self, goal_cell: Cell) -> None:
+        """A new flight to a validated goal cell."""
+        self.tracker.start(goal_cell)
+        self._moves_to_goal = moves_to_goal(self.world.occupied, goal_cell, self.connectivity)
+        self.previous_action = None
+        self.extra_steps_used = 0
+
+    def blocked(self, cell: Cell) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.bool_]]:
+        """Next cells [A, 3] of every action from ``cell``, and True where one is off-grid or solid."""
+        next_cells = np.asarray(cell, dtype=np.int64) + self.deltas
+        shape = np.asarray(self.world.grid.shape)
+        inside = np.all((next_cells >= 0) & (next_cells < shape), axis=1)
+        clipped = np.clip(next_cells, 0, shape - 1)
+        solid = self.world.occupied[clipped[:, 0], clipped[:, 1], clipped[:, 2]]
+        return next_cells, ~inside | solid
+
+    def distance_to_go(
+        self, next_cells: npt.NDArray[np.int64], blocked: npt.NDArray[np.bool_]
+    ) -> npt.NDArray[np.float64]:
+        """Moves left to the goal after each action (inf where blocked or cut off)."""
+        distance = np.full(len(self.deltas), np.inf)
+        if self._moves_to_goal is not None:
+            allowed = np.flatnonzero(~blocked)
+            flat = [self.world.grid.flat_index(tuple(next_cells[a])) for a in allowed]
+            distance[allowed] = self._moves_to_goal[flat]
+        return distance
+
+    def choose(
+        self, cell: Cell, strategic_q: npt.ArrayLike, coverage_q: npt.ArrayLike | None,
+        strategic_action: int | None = None, coverage_action: int | None = None,
+    ) -> Move:
+        """The move from ``cell`` given the two agents' Q-rows and proposed actions (not recorded).
+
+        ``decide`` takes A1 and A2 as the argmax of each row; where a row has tied maxima the
+        agent's own proposed action (its seeded tie-break) is the one it meant, so the row is
+        raised by one ulp at that action before ``decide`` sees it.
+        """
+        next_cells, blocked = self.blocked(cell)
+        strategic_q = prefer_proposed(strategic_q, strategic_action)
+        if coverage_q is not None:
+            coverage_q = prefer_proposed(coverage_q, coverage_action)
+        decision = decide(
+            strategic_q, coverage_q, self.arbiter,
+            blocked=blocked, previous_action=self.previous_action,
+            revisits=self.tracker.revisits(next_cells),
+            distance_to_go=self.distance_to_go(next_cells, blocked),
+            extra_steps_used=self.extra_steps_used,
+        )
+        decision = self._guard(decision, np.asarray(strategic_q, dtype=np.float64), blocked)
+        if decision.action is None:
+            return Move(decision, None)
+        return Move(decision, tuple(int(v) for v in next_cells[decision.action]))  # type: ignore[arg-type]
+
+    def _guard(
+        self, decision: Decision, strategic_q: npt.NDArray[np.float64], blocked: npt.NDArray[np.bool_]
+    ) -> Decision:
+        """Never fly off the grid or into a known obstacle, whatever the rule chose.
+
+        The safe rule already avoids blocked moves; the paper rule does not look at them.
+        """
+        if decision.action is None or not blocked[decision.action]:
+            return decision
+        if blocked.all():
+            return Decision(None, Source.HOLD, "hold: every move is off the grid or into an obstacle")
+        action = int(np.argmax(np.where(blocked, -np.inf, strategic_q)))
+        why = f"guard: {self.action_names[decision.action]} ({decision.source.value}) is blocked"
+        return Decision(action, Source.STRATEGIC, why + "; best allowed strategic move")
+
+    def record(self, stamp_ns: int, cell: Cell, move: Move) -> Outcome:
+        """Book a chosen move (or the stop, when it has no next cell)."""
+        if move.next_cell is None or move.decision.action is None:
+            self.tracker.stop(move.decision.reason)
+            return self.tracker.outcome
+        self.extra_steps_used += move.decision.extra_steps
+        self.previous_action = move.decision.action
+        return self.tracker.record_decision(stamp_ns, cell, move.decision.action, move.decision.source.value)

@@ -1,0 +1,266 @@
+"""The ``coverage_agent`` node: the Real-time Adaptive Agent of the scenario's band, retrained online.
+
+Subscribes ``pose`` and ``link``; publishes ``coverage/proposal``, ``coverage/policy_version``
+and ``status`` (docs/nodes.md has the table with types, QoS and rates).
+
+* At start the band's table is trained (or loaded from the Q-table store when
+  ``store.directory`` is set) on a worker thread; ``status`` says ``training`` until it is
+  ready, then ``idle``. Proposals start once the table is ready.
+* Every ``pose`` gets a proposal for the pose's cell, stamped with the pose's stamp.
+* Every ``link`` sample is paired with the pose of the same stamp and fed to
+  ``CoverageAgent.observe`` (radio-map estimate and reward changes; a fraction of a
+  millisecond). With ``online.enabled`` false the agent stays frozen (the baseline).
+* A retraining thread (not an executor callback) runs ``CoverageAgent.refresh`` with the
+  ``coverage.online_budget_s`` time budget whenever observations queued work, and
+  publishes the new ``policy_version`` when the table changed. Readers keep using the
+  previous table until the new one is swapped in (the agent is copy-on-write).
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from sar_core.actions import action_names
+from sar_core.errors import ConfigError
+from sar_core.grid import Cell
+from sar_core.params import check_fields, spec, to_flat
+from sar_core.qtable_store import QTableStore, StoreError
+from sar_core.radio_map import RadioConfig, compute_radio_map
+from sar_core.world import WorldConfig, build_world, world_hash
+from sar_planner.store_config import StoreConfig
+from sar_ros.encoding import decode_link, encode_proposal, encode_status, position_of, stamp_to_ns
+from sar_ros.node_main import run_node
+from sar_ros.parameters import ConfigParameters, ConfigSection
+from sar_ros.qos import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
+from sensor_msgs.msg import JointState
+from std_msgs.msg import UInt32
+
+from sar_coverage.coverage_agent import CoverageAgent, CoverageConfig
+from sar_coverage.radio_map_estimate import PREFIX as ESTIMATE_PREFIX
+from sar_coverage.radio_map_estimate import RadioEstimateConfig
+from sar_coverage.stamp_pairing import StampPairer
+from sar_ros import topics
+
+STORE_KIND = "coverage"
+ONLINE_PREFIX = "online."
+
+
+@dataclass(frozen=True)
+class OnlineConfig:
+    """How the coverage node adapts while the UAV flies (ROS parameters ``online.*``)."""
+
+    enabled: bool = spec(True, "Learn from live link samples (false: a frozen agent, the baseline)")
+    refresh_period_s: float = spec(
+        0.05, "Longest wait of the retraining thread between two refresh slices (wall time)", "s",
+        min_value=0.0, min_exclusive=True, max_value=60.0,
+    )
+    pairing_window: int = spec(
+        64, "Most recent unpaired poses and link samples kept to pair them by stamp", "samples",
+        min_value=1, max_value=100_000,
+    )
+
+    def __post_init__(self) -> None:
+        check_fields(self, ONLINE_PREFIX)
+        if isinstance(self.pairing_window, bool) or not isinstance(self.pairing_window, int):
+            raise ConfigError(ONLINE_PREFIX + "pairing_window", self.pairing_window, "a whole number")
+
+
+class CoverageNode(Node):
+    """Proposals, online observations and background refreshes of the coverage agent."""
+
+    NODE_NAME = "coverage_agent"
+
+    def __init__(self) -> None:
+        super().__init__(self.NODE_NAME)
+        self.params = ConfigParameters(self, [
+            ConfigSection(WorldConfig, "world.", read_only=True),
+            ConfigSection(RadioConfig, "radio.", read_only=True),
+            ConfigSection(CoverageConfig, CoverageConfig.PREFIX, read_only=True),
+            ConfigSection(RadioEstimateConfig, ESTIMATE_PREFIX, read_only=True),
+            ConfigSection(StoreConfig, "store.", read_only=True),
+            ConfigSection(OnlineConfig, ONLINE_PREFIX),
+        ])
+        self.params.add_listener(self._on_config)
+        self.world = build_world(self.params.get(WorldConfig))
+        radio = self.params.get(RadioConfig)
+        self.radio = radio
+        self.agent = CoverageAgent.from_world(
+            self.world, compute_radio_map(self.world, radio),
+            self.params.get(CoverageConfig), self.params.get(RadioEstimateConfig),
+        )
+        self.action_names = action_names(self.agent.config.connectivity)
+        self._pairer: StampPairer[Cell, float] = StampPairer(self.params.get(OnlineConfig).pairing_window)
+
+        self._lock = threading.Lock()
+        self._ready = threading.Event()
+        self._work = threading.Event()
+        self._stop = threading.Event()
+        self._state = "training"
+        self._table_source = ""
+        self._train_time_s = 0.0
+        self.observations = 0
+        self.flipped_cells = 0
+        self.refreshes = 0
+        self.bad_messages = 0
+        self._published_version = -1
+
+        self._proposal_pub = self.create_publisher(JointState, topics.COVERAGE_PROPOSAL, COMMAND_QOS)
+        self._version_pub = self.create_publisher(UInt32, topics.POLICY_VERSION, LATCHED_QOS)
+        self._status_pub = self.create_publisher(DiagnosticArray, topics.STATUS, LATCHED_QOS)
+        self.create_subscription(PoseStamped, topics.POSE, self._on_pose, SENSOR_QOS)
+        self.create_subscription(JointState, topics.LINK, self._on_link, SENSOR_QOS)
+        self._publish_status()
+        self._worker = threading.Thread(target=self._run_worker, name="coverage-retrain", daemon=True)
+        self._worker.start()
+        self.get_logger().info(f"training the {radio.f_mhz:g} MHz coverage table")
+
+    def _on_config(self, config: object) -> None:
+        if isinstance(config, OnlineConfig):
+            with self._lock:
+                self._pairer = StampPairer(config.pairing_window)
+
+    # --- the worker thread: start-up training, then online refreshes ---------------------
+
+    def _run_worker(self) -> None:
+        try:
+            self._train_or_load()
+        except (ConfigError, StoreError) as error:
+            with self._lock:
+                self._state = "failed"
+            self.get_logger().fatal(f"coverage table unavailable: {error}")
+            self._publish_status()
+            return
+        with self._lock:
+            self._state = "idle"
+        self._ready.set()
+        self._publish_version()
+        self._publish_status()
+        self.get_logger().info(f"coverage table ready ({self._table_source}, {self._train_time_s:.2f} s)")
+        while not self._stop.is_set():
+            self._work.wait(self.params.get(OnlineConfig).refresh_period_s)
+            self._work.clear()
+            if self._stop.is_set() or not self.agent.pending:
+                continue
+            result = self.agent.refresh()
+            with self._lock:
+                self.refreshes += 1
+            if result.pending:
+                self._work.set()
+            self._publish_version()
+
+    def _train_or_load(self) -> None:
+        store_dir = self.params.get(StoreConfig).directory
+        if not store_dir:
+            training = self.agent.train()
+            self._table_source = "trained"
+            self._train_time_s = training.q_learning_s + training.polish_s
+            return
+        loaded = QTableStore(store_dir).get_or_train(
+            STORE_KIND, f"{self.radio.f_mhz:g}mhz", world_hash=world_hash(self.world),
+            config=self.agent.store_config(to_flat(self.radio, "radio.")),
+            train=self._train_table,
+            shape=self.agent.next_state.shape,
+        )
+        if loaded.message:
+            self.get_logger().info(f"store: {loaded.outcome.value}: {loaded.message}")
+        self.agent.set_table(np.array(loaded.table, dtype=np.float32))
+        self._table_source = loaded.outcome.value
+
+    def _train_table(self) -> np.ndarray:
+        self.agent.train()
+        return self.agent.q_table
+
+    def _publish_version(self) -> None:
+        version = self.agent.policy_version
+        if version != self._published_version:
+            self._published_version = version
+            self._version_pub.publish(UInt32(data=version))
+
+    # --- executor callbacks: a few array look-ups each -----------------------------------
+
+    def _cell_of(self, msg: PoseStamped) -> Cell | None:
+        position = position_of(msg)
+        grid = self.world.grid
+        if not grid.contains_position(position):
+            return None
+        cell = grid.cell_of(position)
+        return None if self.world.occupied[cell] else cell
+
+    def _on_pose(self, msg: PoseStamped) -> None:
+        if not self._ready.is_set():
+            return
+        cell = self._cell_of(msg)
+        if cell is None:
+            return
+        row = self.agent.q_row(cell)
+        self._proposal_pub.publish(
+            encode_proposal(msg.header.stamp, self.action_names, row, self.agent.greedy_action(cell))
+        )
+        if self.params.get(OnlineConfig).enabled:
+            with self._lock:
+                pair = self._pairer.add_a(stamp_to_ns(msg.header.stamp), cell)
+            if pair is not None:
+                self._observe(*pair)
+
+    def _on_link(self, msg: JointState) -> None:
+        if not self._ready.is_set() or not self.params.get(OnlineConfig).enabled:
+            return
+        try:
+            sample = decode_link(msg)
+        except ConfigError as error:
+            self.bad_messages += 1
+            self.get_logger().warning(f"ignored a bad link message: {error}", throttle_duration_sec=5.0)
+            return
+        with self._lock:
+            pair = self._pairer.add_b(sample.stamp_ns, sample.snr_db)
+        if pair is not None:
+            self._observe(*pair)
+
+    def _observe(self, cell: Cell, snr_db: float) -> None:
+        result = self.agent.observe(cell, snr_db)
+        with self._lock:
+            self.observations += 1
+            self.flipped_cells += result.flipped_cells
+        if result.queued_states:
+            self._work.set()
+        if result.flipped_cells:
+            self._publish_status()
+
+    # --- status --------------------------------------------------------------------------
+
+    def _publish_status(self) -> None:
+        with self._lock:
+            values = {
+                "state": self._state,
+                "band_mhz": self.radio.f_mhz,
+                "table_source": self._table_source,
+                "train_time_s": round(self._train_time_s, 4),
+                "online": self.params.get(OnlineConfig).enabled,
+                "policy_version": self.agent.policy_version,
+                "observations": self.observations,
+                "flipped_cells": self.flipped_cells,
+                "refreshes": self.refreshes,
+                "bad_messages": self.bad_messages,
+            }
+        level = DiagnosticStatus.ERROR if values["state"] == "failed" else DiagnosticStatus.OK
+        now = self.get_clock().now().to_msg()
+        self._status_pub.publish(encode_status(now, self.get_name(), values, level, str(values["state"])))
+
+    def destroy_node(self) -> None:
+        self._stop.set()
+        self._work.set()
+        self._worker.join(timeout=1.0)
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(CoverageNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

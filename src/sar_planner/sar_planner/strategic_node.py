@@ -1,0 +1,236 @@
+"""The ``strategic_agent`` node: validates goals, trains the goal's Q-table, proposes a move per pose.
+
+Subscribes ``goal`` and ``pose``; publishes ``strategic/proposal``, ``path/planned`` and
+``status`` (docs/nodes.md has the table with types, QoS and rates).
+
+* A goal is refused (a logged warning, ``status`` state ``refused`` with the reason) when its
+  frame is not ``map``, a field is NaN or infinite, or it lies outside the region, inside an
+  occupied cell or in a free cell that take-off cannot reach.
+* An accepted goal's table is trained (or loaded from the Q-table store when
+  ``store.directory`` is set) on a worker thread (``goal_planner.train_plan``): the executor
+  keeps serving poses, parameters and status meanwhile. A newer goal supersedes a table
+  still training.
+* Once the table is ready, every ``pose`` gets a proposal for the pose's cell, stamped with
+  the pose's stamp: the Q-values of all actions and the greedy action (ties broken once per
+  goal with a seeded generator, as in the agent's own flights).
+* When the UAV enters a new cell, ``path/planned`` is the greedy flight from there to the
+  goal. If that flight would not arrive (the UAV was led where the table is poor), the table
+  is re-planned, anchored at this cell (once per cell and goal; see ``goal_planner``); no
+  proposal goes out until the new table is ready, so the arbiter holds for that time.
+"""
+
+from __future__ import annotations
+
+import threading
+from concurrent.futures import Future, ThreadPoolExecutor
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path
+from rclpy.node import Node
+from sar_core.actions import action_names
+from sar_core.errors import ConfigError
+from sar_core.grid import Cell
+from sar_core.qtable_store import StoreError
+from sar_core.reachability import reachable_mask
+from sar_core.world import WorldConfig, build_world
+from sar_ros.encoding import (
+    encode_pose,
+    encode_proposal,
+    encode_status,
+    pose_refusal_reason,
+    position_of,
+)
+from sar_ros.node_main import run_node
+from sar_ros.parameters import ConfigParameters, ConfigSection
+from sar_ros.qos import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
+from sensor_msgs.msg import JointState
+
+from sar_planner.goal_planner import Plan, PlanFlights, plan_arrives, train_plan
+from sar_planner.goal_validation import goal_cell
+from sar_planner.store_config import StoreConfig
+from sar_planner.strategic_agent import StrategicConfig
+from sar_ros import topics
+
+
+class StrategicNode(Node):
+    """Goal validation, on-demand training and per-pose proposals of the Strategic Planning Agent."""
+
+    NODE_NAME = "strategic_agent"
+
+    def __init__(self) -> None:
+        super().__init__(self.NODE_NAME)
+        self.params = ConfigParameters(self, [
+            ConfigSection(WorldConfig, "world.", read_only=True),
+            ConfigSection(StrategicConfig, StrategicConfig.PREFIX),
+            ConfigSection(StoreConfig, "store."),
+        ])
+        self.params.add_listener(self._on_config)
+        self.world = build_world(self.params.get(WorldConfig))
+        self._lock = threading.Lock()
+        self._set_config(self.params.get(StrategicConfig))
+
+        self._generation = 0            # bumped by every accepted goal: older trainings are dropped
+        self._goal: Cell | None = None
+        self._plan: Plan | None = None
+        self._planned_from: Cell | None = None
+        self._replanned: set[Cell] = set()
+        self._state = "idle"
+        self.refused_goals = 0
+        self.last_refusal = ""
+        self.proposals = 0
+        self.replans = 0
+        self._trainer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="strategic-train")
+
+        self._proposal_pub = self.create_publisher(JointState, topics.STRATEGIC_PROPOSAL, COMMAND_QOS)
+        self._planned_pub = self.create_publisher(Path, topics.PATH_PLANNED, LATCHED_QOS)
+        self._status_pub = self.create_publisher(DiagnosticArray, topics.STATUS, LATCHED_QOS)
+        self.create_subscription(PoseStamped, topics.GOAL, self._on_goal, COMMAND_QOS)
+        self.create_subscription(PoseStamped, topics.POSE, self._on_pose, SENSOR_QOS)
+        self._publish_status()
+        self.get_logger().info(f"ready: world {self.world.shape}, take-off cell {self.world.takeoff_cell}")
+
+    def _set_config(self, config: StrategicConfig) -> None:
+        with self._lock:
+            self.config = config
+            self.reachable = reachable_mask(self.world, config.connectivity)
+            self.action_names = action_names(config.connectivity)
+            self.flights = PlanFlights(self.world, config)
+
+    def _on_config(self, config: object) -> None:
+        # New training parameters apply from the next goal (or re-plan) on.
+        if isinstance(config, StrategicConfig):
+            self._set_config(config)
+
+    # --- goals ---------------------------------------------------------------------------
+
+    def _on_goal(self, msg: PoseStamped) -> None:
+        reason = pose_refusal_reason(msg, self.world.grid)
+        cell: Cell | None = None
+        if reason is None:
+            try:
+                cell = goal_cell(self.world, self.reachable, position_of(msg))
+            except ConfigError as error:
+                reason = str(error)
+        if reason is not None:
+            with self._lock:
+                self.refused_goals += 1
+                self.last_refusal = reason
+                self._state = "refused"
+            self.get_logger().warning(f"goal refused: {reason}")
+            self._publish_status()
+            return
+        with self._lock:
+            self._goal, self._replanned = cell, set()
+        self.get_logger().info(f"goal accepted: cell {list(cell)}; training its Q-table")
+        self._start_training(cell, None)
+
+    def _start_training(self, goal: Cell, anchor: Cell | None) -> None:
+        """Drop the current table and train a new one on the worker thread."""
+        with self._lock:
+            self._generation += 1
+            generation = self._generation
+            self._plan, self._planned_from = None, None
+            self._state = "training"
+            config = self.config
+        self._publish_status()
+        store_dir = self.params.get(StoreConfig).directory
+        future = self._trainer.submit(train_plan, self.world, config, goal, anchor, store_dir)
+        future.add_done_callback(lambda f: self._on_trained(f, generation))
+
+    def _on_trained(self, future: Future, generation: int) -> None:
+        """Worker thread: swap the new plan in, unless a newer goal superseded it."""
+        try:
+            plan: Plan = future.result()
+        except (ConfigError, StoreError) as error:
+            with self._lock:
+                self._state = "refused"
+                self.last_refusal = str(error)
+                self.refused_goals += 1
+            self.get_logger().error(f"training refused: {error}")
+            self._publish_status()
+            return
+        if plan.store_message:
+            self.get_logger().info(f"store: {plan.source}: {plan.store_message}")
+        with self._lock:
+            if generation != self._generation:
+                return
+            self._plan = plan
+            self._state = "ready"
+        anchor = "take-off" if plan.anchor is None else f"cell {list(plan.anchor)}"
+        self.get_logger().info(
+            f"table for {list(plan.goal)} ready ({plan.source} from {anchor}, {plan.train_time_s:.3f} s)"
+        )
+        self._publish_status()
+
+    # --- poses ---------------------------------------------------------------------------
+
+    def _on_pose(self, msg: PoseStamped) -> None:
+        with self._lock:
+            plan = self._plan
+        if plan is None:
+            return
+        position = position_of(msg)
+        grid = self.world.grid
+        if not grid.contains_position(position):
+            return
+        cell = grid.cell_of(position)
+        if self.world.occupied[cell]:
+            return
+        if cell != self._planned_from and not self._check_plan(plan, cell, msg.header.stamp):
+            return
+        state = grid.flat_index(cell)
+        self._proposal_pub.publish(
+            encode_proposal(msg.header.stamp, self.action_names, plan.q[state], int(plan.policy[state]))
+        )
+        self.proposals += 1
+
+    def _check_plan(self, plan: Plan, cell: Cell, stamp: Time) -> bool:
+        """On entering ``cell``: publish the planned flight; False if a re-plan was started."""
+        self._planned_from = cell
+        record = self.flights.flight(plan, cell)
+        if not plan_arrives(record) and cell not in self._replanned:
+            self._replanned.add(cell)
+            self.replans += 1
+            self.get_logger().info(
+                f"greedy flight from {list(cell)} would end {record.outcome.value}: re-planning from there"
+            )
+            self._start_training(plan.goal, cell)
+            return False
+        path = Path()
+        path.header.frame_id = topics.MAP_FRAME
+        path.header.stamp = stamp
+        path.poses = [encode_pose(stamp, self.world.grid.cell_center_m(c)) for c in record.cells]
+        self._planned_pub.publish(path)
+        return True
+
+    # --- status --------------------------------------------------------------------------
+
+    def _publish_status(self) -> None:
+        with self._lock:
+            values = {
+                "state": self._state,
+                "goal": list(self._goal) if self._goal is not None else [],
+                "table_source": self._plan.source if self._plan is not None else "",
+                "train_time_s": round(self._plan.train_time_s, 4) if self._plan is not None else 0.0,
+                "replans": self.replans,
+                "refused_goals": self.refused_goals,
+                "last_refusal_reason": self.last_refusal,
+                "proposals": self.proposals,
+            }
+        level = DiagnosticStatus.WARN if values["state"] == "refused" else DiagnosticStatus.OK
+        now = self.get_clock().now().to_msg()
+        self._status_pub.publish(encode_status(now, self.get_name(), values, level, str(values["state"])))
+
+    def destroy_node(self) -> None:
+        self._trainer.shutdown(wait=False, cancel_futures=True)
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(StrategicNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,178 @@
+"""``sar-uav mission``: fly one mission over DDS with the four nodes as separate processes.
+
+Starts uav_sim, strategic_agent, coverage_agent and arbiter from the colcon install (as
+``ros2 run`` would, each in its own process group, with the scenario's params file and
+``use_sim_time``), waits for them, sends the goal, waits for the arbiter's result, prints a
+one-screen summary, writes the JSON report and the PNG, and stops every node, also on
+Ctrl-C, SIGTERM or when a node dies. Exit code 0 when the UAV arrived, 1 otherwise, 2 for a
+user error (a refused goal included).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from sar_core.errors import ConfigError
+from sar_core.radio_map import RadioConfig, compute_radio_map
+from sar_core.reachability import reachable_mask
+from sar_core.scenario import list_scenarios, load_scenario
+from sar_core.world import build_world
+from sar_planner.goal_validation import goal_cell as validated_goal_cell
+
+from sar_tools.cli import UserError
+from sar_tools.mission import (
+    ARBITER_NODE,
+    SIM_NODE,
+    STRATEGIC_NODE,
+    Mission,
+    MissionSpec,
+    default_goal_cell,
+    default_log_dir,
+    fly,
+    new_context,
+)
+from sar_tools.mission_client import MissionError, NodeCrashed
+from sar_tools.mission_report import (
+    INTERRUPTED,
+    NO_RESULT,
+    NODE_CRASHED,
+    REFUSED,
+    MissionTimes,
+    build_report,
+    render_flight_png,
+    summary_lines,
+    write_json,
+)
+from sar_tools.mission_runner import StopRequested, stop_on_signals
+
+EXIT_ARRIVED = 0
+EXIT_NOT_ARRIVED = 1
+EXIT_USER_ERROR = 2
+
+
+def register(subparsers: Any) -> argparse.ArgumentParser:
+    parser = subparsers.add_parser(
+        "mission",
+        help="fly one mission: the four nodes as separate processes over DDS, a goal, a report",
+        description=(
+            "Start uav_sim, strategic_agent, coverage_agent and arbiter as separate processes "
+            "(as `ros2 run` would) with the scenario's parameter file, send the goal, wait for "
+            "the arbiter's result, print a summary and write the JSON report and the PNG. Every "
+            "node is stopped at the end, on Ctrl-C and when a node dies. Exit code: 0 arrived, "
+            "1 not arrived (crash, time-out, stuck, node failure), 2 user error or refused goal."
+        ),
+        epilog="scenarios found: " + (", ".join(list_scenarios()) or "none"),
+    )
+    parser.add_argument("--scenario", required=True, metavar="NAME",
+                        help="scenario name (config/<NAME>.yaml) or the path of a scenario file")
+    parser.add_argument("--goal", nargs=3, type=float, metavar=("X", "Y", "Z"),
+                        help="goal position in the map frame, metres (default: the reachable free cell "
+                             "farthest from take-off)")
+    parser.add_argument("--json", metavar="PATH", help="write the mission report (JSON) here")
+    parser.add_argument("--png", metavar="PATH", help="write the flown path over the coverage map here")
+    parser.add_argument("--speed-factor", type=float, metavar="F",
+                        help="sim seconds per wall second (sim.speed_factor; default: the scenario's)")
+    parser.add_argument("--mode", choices=("paper", "safe"), help="arbiter decision rule (arbiter.mode)")
+    parser.add_argument("--timeout-s", type=float, default=300.0, metavar="T",
+                        help="wall-clock deadline for the flight once the goal is sent (default 300)")
+    parser.add_argument("--ready-timeout-s", type=float, default=60.0, metavar="T",
+                        help="wall-clock deadline for the nodes to come up (default 60)")
+    parser.add_argument("--namespace", default="", metavar="NS",
+                        help="ROS namespace of this UAV's nodes, e.g. /uav2 (default: none)")
+    parser.add_argument("--log-dir", metavar="DIR",
+                        help="keep each node's output in DIR/<node>.log (default: a temporary "
+                             "directory, removed after a mission that arrived)")
+    parser.set_defaults(func=run)
+    return parser
+
+
+def _check_positive(name: str, value: float | None) -> None:
+    if value is not None and not (value > 0 and value < float("inf")):
+        raise ConfigError(name, value, "a finite number > 0")
+
+
+def run(args: argparse.Namespace) -> int:
+    for name in ("--speed-factor", "--timeout-s", "--ready-timeout-s"):
+        _check_positive(name, getattr(args, name.lstrip("-").replace("-", "_")))
+    scenario = load_scenario(args.scenario)
+    world = build_world(scenario.world)
+    reachable = reachable_mask(world)
+    if args.goal is None:
+        goal_m = tuple(float(v) for v in world.grid.cell_center_m(default_goal_cell(world, reachable)))
+    else:
+        goal_m = tuple(args.goal)
+    try:
+        goal_cell = validated_goal_cell(world, reachable, goal_m)
+    except ConfigError:
+        goal_cell = None  # the nodes refuse it and say why; the report shows their reason
+    parameters: dict[str, dict[str, Any]] = {}
+    if args.speed_factor is not None:
+        parameters[SIM_NODE] = {"sim.speed_factor": args.speed_factor}
+    if args.mode is not None:
+        parameters[ARBITER_NODE] = {"arbiter.mode": args.mode}
+    spec = MissionSpec(scenario, goal_m, args.namespace, parameters=parameters)
+    log_dir = Path(args.log_dir) if args.log_dir else default_log_dir()
+
+    started = time.monotonic()
+    mission = Mission(spec, log_dir)
+    outcome, error, startup_s = NO_RESULT, "", 0.0
+    statuses: dict[str, dict[str, str]] = {}
+    context = None
+    try:
+        with stop_on_signals():
+            try:
+                context = new_context()
+                startup_s = fly([mission], context, args.ready_timeout_s, args.timeout_s)
+                outcome = mission.outcome()
+            except NodeCrashed as crash:
+                outcome, error = NODE_CRASHED, str(crash)
+            except MissionError as failure:
+                error = str(failure)
+            except StopRequested as stop:
+                outcome, error = INTERRUPTED, f"stopped by {stop}"
+            finally:
+                statuses = {n: mission.status(n) for n in (ARBITER_NODE, STRATEGIC_NODE, SIM_NODE)}
+                mission.stop()
+                if context is not None:
+                    rclpy.try_shutdown(context=context)
+    except StopRequested:
+        # A second Ctrl-C while stopping: finish the stop (SIGKILL after the grace period).
+        mission.stop()
+        outcome, error = INTERRUPTED, "stopped twice"
+
+    radio_map = compute_radio_map(world, scenario.section(RadioConfig, "radio."))
+    report = build_report(
+        scenario=scenario.name, namespace=args.namespace, world=world, radio_map=radio_map,
+        goal_m=goal_m, goal_cell=goal_cell, arbiter=statuses.get(ARBITER_NODE, {}),
+        strategic=statuses.get(STRATEGIC_NODE, {}), sim=statuses.get(SIM_NODE, {}),
+        outcome=outcome, error=error, times=_times(mission, startup_s, started),
+        speed_factor=args.speed_factor,
+    )
+    print("\n".join(summary_lines(report)))
+    if args.json:
+        write_json(args.json, report)
+    if args.png:
+        render_flight_png(args.png, report, world, radio_map)
+    if report["arrived"] and not args.log_dir:
+        shutil.rmtree(log_dir, ignore_errors=True)
+    elif not report["arrived"]:
+        print(f"  node logs      {log_dir}", file=sys.stderr)
+    if outcome == INTERRUPTED:
+        raise KeyboardInterrupt
+    if outcome == REFUSED:
+        reason = report["refusal_reason"] or statuses.get(ARBITER_NODE, {}).get("last_refusal_reason", "")
+        raise UserError(f"goal refused: {reason}")
+    return EXIT_ARRIVED if report["arrived"] else EXIT_NOT_ARRIVED
+
+
+def _times(mission: Mission, startup_s: float, started: float) -> MissionTimes:
+    flight_s = 0.0
+    if mission.goal_sent_at is not None:
+        flight_s = (mission.ended_at or time.monotonic()) - mission.goal_sent_at
+    return MissionTimes(startup_s=startup_s, flight_s=flight_s, total_s=time.monotonic() - started)

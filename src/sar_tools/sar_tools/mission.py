@@ -1,0 +1,167 @@
+"""One UAV's mission end to end: its four node processes, its client node, the goal and the result.
+
+``Mission`` owns a ``NodeGroup`` (uav_sim, strategic_agent, coverage_agent, arbiter, started
+from the colcon install as ``ros2 run`` would) and a ``MissionClient``. ``fly`` runs any
+number of missions at the same time on one executor: it waits until every node of every
+mission is ready (discovered, goal subscribed, pose flowing, agents idle), sends each goal,
+and waits for each arbiter's final status, all with deadlines, failing fast when a node
+process dies. The caller stops the missions (``Mission.stop``) in a ``finally``.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+from sar_core.errors import ConfigError
+from sar_core.grid import Cell
+from sar_core.scenario import Scenario
+from sar_core.world import World
+
+from sar_tools.mission_client import FINAL_STATES, REFUSED_STATE, MissionClient, spin_until
+from sar_tools.mission_runner import MISSION_NODES, NodeGroup, NodeLaunch, ros_arguments
+
+SIM_NODE, STRATEGIC_NODE, COVERAGE_NODE, ARBITER_NODE = (exe for _, exe in MISSION_NODES)
+# The nodes whose status must say "idle" before a goal is sent.
+AGENT_NODES = (STRATEGIC_NODE, COVERAGE_NODE, ARBITER_NODE)
+
+
+@dataclass(frozen=True)
+class MissionSpec:
+    """What to fly: a scenario file, a goal and how the nodes are started.
+
+    ``parameters`` maps a node executable name to ``-p`` overrides for it; ``common`` go to
+    every node (``use_sim_time`` by default).
+    """
+
+    scenario: Scenario
+    goal_m: tuple[float, float, float]
+    namespace: str = ""
+    common: Mapping[str, Any] = field(default_factory=lambda: {"use_sim_time": True})
+    parameters: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+
+    def launches(self) -> list[NodeLaunch]:
+        launches = []
+        for package, executable in MISSION_NODES:
+            overrides = {**self.common, **self.parameters.get(executable, {})}
+            args = ros_arguments(self.scenario.path, self.namespace, overrides)
+            launches.append(NodeLaunch(package, executable, args))
+        return launches
+
+
+def default_goal_cell(world: World, reachable: npt.NDArray[np.bool_]) -> Cell:
+    """The default goal: the reachable free cell farthest from take-off in the horizontal plane.
+
+    Ties go to the lowest cell, then to the lowest flat index, so the choice is deterministic.
+    """
+    cells = np.argwhere(reachable)
+    if cells.shape[0] < 2:
+        raise ConfigError("world", "fewer than two reachable free cells", "a world with room to fly")
+    takeoff = np.asarray(world.takeoff_cell)
+    distance2 = (cells[:, 0] - takeoff[0]) ** 2 + (cells[:, 1] - takeoff[1]) ** 2
+    order = np.lexsort((cells[:, 2], -distance2))
+    return tuple(int(v) for v in cells[order[0]])  # type: ignore[return-value]
+
+
+class Mission:
+    """The processes and the client of one UAV's mission."""
+
+    def __init__(self, spec: MissionSpec, log_dir: Path, stop_timeout_s: float = 5.0) -> None:
+        self.spec = spec
+        self.group = NodeGroup(spec.launches(), log_dir, stop_timeout_s=stop_timeout_s)
+        self.client: MissionClient | None = None
+        self.goal_sent_at: float | None = None
+        self.ended_at: float | None = None
+
+    @property
+    def log_dir(self) -> Path:
+        return self.group.log_dir
+
+    def start(self, context: Context) -> None:
+        """Start the node processes, then this mission's client node in ``context``."""
+        self.group.start()
+        self.client = MissionClient(self.spec.namespace, [exe for _, exe in MISSION_NODES], context=context)
+
+    def ready(self) -> bool:
+        return self.client is not None and self.client.ready(AGENT_NODES)
+
+    def send_goal(self) -> None:
+        assert self.client is not None
+        self.client.send_goal(self.spec.goal_m)
+        self.goal_sent_at = time.monotonic()
+
+    def outcome(self) -> str:
+        """The arbiter's final state, ``refused`` (by either node), or "" while flying."""
+        if self.client is None or self.goal_sent_at is None:
+            return ""
+        arbiter = self.client.state_of(ARBITER_NODE)
+        if arbiter in FINAL_STATES:
+            return arbiter
+        if REFUSED_STATE in (arbiter, self.client.state_of(STRATEGIC_NODE)):
+            return REFUSED_STATE
+        return ""
+
+    def done(self) -> bool:
+        if self.ended_at is None and self.outcome():
+            self.ended_at = time.monotonic()
+        return self.ended_at is not None
+
+    def status(self, node: str) -> dict[str, str]:
+        return dict(self.client.statuses.get(node, {})) if self.client is not None else {}
+
+    def stop(self) -> dict[str, int]:
+        """Destroy the client node and stop every process (idempotent)."""
+        if self.client is not None:
+            self.client.destroy_node()
+            self.client = None
+        return self.group.stop()
+
+
+def fly(
+    missions: Sequence[Mission], context: Context, ready_timeout_s: float, result_timeout_s: float
+) -> float:
+    """Start, make ready, send the goals of and wait for every mission; returns the start-up time (s)."""
+    for mission in missions:
+        mission.start(context)
+    executor = SingleThreadedExecutor(context=context)
+    groups = [m.group for m in missions]
+    try:
+        for mission in missions:
+            assert mission.client is not None
+            executor.add_node(mission.client)
+        startup_s = spin_until(
+            executor, lambda: all(m.ready() for m in missions), ready_timeout_s, "waiting for the nodes",
+            groups,
+        )
+        for mission in missions:
+            mission.send_goal()
+        spin_until(
+            executor, lambda: all(m.done() for m in missions), result_timeout_s, "waiting for the result",
+            groups,
+        )
+        # One more round: the final statuses of the other nodes (uav_sim's crash flag) land too.
+        executor.spin_once(timeout_sec=0.0)
+    finally:
+        executor.shutdown(timeout_sec=0.0)
+    return startup_s
+
+
+def new_context() -> Context:
+    """An rclpy context without rclpy's signal handlers: the runner installs its own."""
+    context = Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    return context
+
+
+def default_log_dir() -> Path:
+    return Path(tempfile.mkdtemp(prefix="sar-uav-mission-"))

@@ -1,0 +1,138 @@
+"""The mission runner's own ROS node: sends the goal and watches the nodes' status.
+
+``MissionClient`` lives in the ``sar-uav mission`` process, in the namespace of the UAV it
+serves. It never blocks: callbacks only store what arrived, and ``spin_until`` spins an
+executor until a condition holds, with a wall-clock deadline, while checking that none of
+the mission's node processes has died. Several clients (one per UAV) can share one
+executor, which is how the two-UAV test flies both at the same time.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+import numpy.typing as npt
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from rclpy.context import Context
+from rclpy.executors import Executor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sar_ros.encoding import encode_pose
+from sar_ros.qos import COMMAND_QOS, SENSOR_QOS
+
+from sar_ros import topics
+from sar_tools.mission_runner import NodeGroup, NodeProcess
+
+# Arbiter states that end a flight, and the state both agents report for a refused goal.
+FINAL_STATES = frozenset({"arrived", "crashed", "timed_out", "stuck"})
+REFUSED_STATE = "refused"
+# Agents report "idle" once they can take a goal (the coverage agent after its training).
+READY_STATE = "idle"
+# Nodes that subscribe to `goal` and must see it: the strategic agent and the arbiter.
+GOAL_SUBSCRIBERS = 2
+SPIN_PERIOD_S = 0.02
+LOG_TAIL_LINES = 15
+
+# One latched sample per publisher reaches a late subscriber; keep room for every node's.
+STATUS_QOS = QoSProfile(
+    depth=16, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
+
+
+class MissionError(RuntimeError):
+    """The mission could not run to a result (a node died, a deadline passed)."""
+
+
+class NodeCrashed(MissionError):
+    """A node process ended during the mission."""
+
+    def __init__(self, node: NodeProcess) -> None:
+        code = node.process.returncode
+        tail = node.log_tail(LOG_TAIL_LINES)
+        super().__init__(
+            f"node {node.name} exited with code {code} (log: {node.log_path})" + (f"\n{tail}" if tail else "")
+        )
+        self.node = node
+
+
+class DeadlineExceeded(MissionError):
+    """A wait did not end before its deadline."""
+
+
+class MissionClient(Node):
+    """Goal publisher and status watcher of one UAV (namespace ``namespace``)."""
+
+    def __init__(
+        self, namespace: str = "", node_names: Sequence[str] = (), context: Context | None = None
+    ) -> None:
+        super().__init__("mission_client", namespace=namespace or None, context=context)
+        self.node_names = tuple(node_names)
+        self.statuses: dict[str, dict[str, str]] = {}
+        self.status_updates = 0
+        self.poses_seen = 0
+        self._goal_pub = self.create_publisher(PoseStamped, topics.GOAL, COMMAND_QOS)
+        self.create_subscription(DiagnosticArray, topics.STATUS, self._on_status, STATUS_QOS)
+        # Only the first pose matters (the simulator runs); the subscription goes after it.
+        self._pose_sub = self.create_subscription(PoseStamped, topics.POSE, self._on_pose, SENSOR_QOS)
+
+    def _on_status(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            self.statuses[status.name] = {kv.key: kv.value for kv in status.values}
+        self.status_updates += 1
+
+    def _on_pose(self, _msg: PoseStamped) -> None:
+        self.poses_seen += 1
+
+    def state_of(self, node_name: str) -> str:
+        return self.statuses.get(node_name, {}).get("state", "")
+
+    def missing_nodes(self) -> list[str]:
+        """The mission's nodes not (yet) discovered in this client's namespace."""
+        namespace = self.get_namespace()
+        found = {(n, ns) for n, ns in self.get_node_names_and_namespaces()}
+        return [n for n in self.node_names if (n, namespace) not in found]
+
+    def ready(self, ready_nodes: Sequence[str]) -> bool:
+        """Every node discovered, the goal subscribed, a pose seen, the agents idle."""
+        if self.poses_seen and self._pose_sub is not None:
+            self.destroy_subscription(self._pose_sub)
+            self._pose_sub = None
+        return (
+            not self.missing_nodes()
+            and self._goal_pub.get_subscription_count() >= GOAL_SUBSCRIBERS
+            and self.poses_seen > 0
+            and all(self.state_of(n) == READY_STATE for n in ready_nodes)
+        )
+
+    def send_goal(self, position_m: npt.ArrayLike) -> None:
+        """Publish the goal (``map`` frame, stamped now)."""
+        position = np.asarray(position_m, dtype=float)
+        self._goal_pub.publish(encode_pose(self.get_clock().now().to_msg(), position))
+
+
+def spin_until(
+    executor: Executor,
+    done: Callable[[], bool],
+    timeout_s: float,
+    what: str,
+    groups: Sequence[NodeGroup] = (),
+) -> float:
+    """Spin ``executor`` until ``done()``; return the wall time it took, in seconds.
+
+    Raises NodeCrashed as soon as a process of ``groups`` has ended, and DeadlineExceeded
+    (naming ``what``) after ``timeout_s`` seconds.
+    """
+    start = time.monotonic()
+    deadline = start + timeout_s
+    while not done():
+        for group in groups:
+            exited = group.exited()
+            if exited:
+                raise NodeCrashed(exited[0])
+        if time.monotonic() >= deadline:
+            raise DeadlineExceeded(f"{what}: not done after {timeout_s:g} s")
+        executor.spin_once(timeout_sec=SPIN_PERIOD_S)
+    return time.monotonic() - start

@@ -1,0 +1,254 @@
+"""The result of one ``sar-uav mission``: the JSON report, the one-screen summary and the PNG.
+
+``build_report`` turns the arbiter's final status (flown cells, SNR measured at each step,
+outcome, counts) into a plain-JSON dict and adds what the runner knows from the same
+deterministic world: the A* optimum (``sar_core.reference_paths.shortest_path``) and the
+radio model's SNR at each flown cell. ``summary_lines`` prints it for people;
+``render_flight_png`` draws the flown path over the coverage map.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import numpy.typing as npt  # noqa: E402
+from sar_core.grid import Cell  # noqa: E402
+from sar_core.radio_map import RadioMap  # noqa: E402
+from sar_core.reference_paths import path_length_m, shortest_path  # noqa: E402
+from sar_core.world import World  # noqa: E402
+
+REPORT_VERSION = 1
+# Outcomes of the runner itself, besides the arbiter's (arrived, crashed, timed_out, stuck).
+REFUSED = "refused"
+NODE_CRASHED = "node_crashed"
+NO_RESULT = "no_result"
+INTERRUPTED = "interrupted"
+
+
+@dataclass(frozen=True)
+class MissionTimes:
+    """Wall-clock times of one mission, seconds."""
+
+    startup_s: float      # node processes started -> every node ready
+    flight_s: float       # goal sent -> final status
+    total_s: float        # whole run, start-up and shut-down included
+
+
+def _json_value(values: Mapping[str, str], key: str, default: Any) -> Any:
+    text = values.get(key)
+    if text is None or text == "":
+        return default
+    try:
+        return json.loads(text)
+    except ValueError:
+        return text
+
+
+def build_report(
+    *,
+    scenario: str,
+    namespace: str,
+    world: World,
+    radio_map: RadioMap,
+    goal_m: Sequence[float],
+    goal_cell: Cell | None,
+    arbiter: Mapping[str, str],
+    strategic: Mapping[str, str],
+    sim: Mapping[str, str],
+    outcome: str,
+    error: str,
+    times: MissionTimes,
+    speed_factor: float | None,
+) -> dict[str, Any]:
+    """The JSON report of a mission (plain JSON types only)."""
+    cells: list[Cell] = [tuple(int(v) for v in c) for c in _json_value(arbiter, "flown_cells", [])]  # type: ignore[misc]
+    snr = [math.nan if v is None else float(v) for v in _json_value(arbiter, "step_snr_db", [])]
+    sources = list(_json_value(arbiter, "step_sources", []))
+    threshold_db = float(radio_map.config.snr_threshold_db)
+    flown = [
+        {
+            "cell": list(cell),
+            "position_m": [round(float(v), 3) for v in world.grid.cell_center_m(cell)],
+            "snr_db": None if i >= len(snr) or math.isnan(snr[i]) else round(snr[i], 3),
+            "map_snr_db": round(float(radio_map.snr_db[cell]), 3),
+            "source": sources[i] if i < len(sources) else "",
+        }
+        for i, cell in enumerate(cells)
+    ]
+    measured = [s for s in snr if not math.isnan(s)]
+    outage_steps = sum(1 for s in measured if s < threshold_db)
+    start = cells[0] if cells else world.takeoff_cell
+    optimum = _optimum(world, start, goal_cell)
+    length_m = path_length_m(cells, world.grid.cell_size_m)
+    optimum_m = path_length_m(optimum, world.grid.cell_size_m) if optimum else None
+    crashed = outcome == "crashed" or _json_value(sim, "crashed", False) is True
+    return {
+        "report_version": REPORT_VERSION,
+        "scenario": scenario,
+        "namespace": namespace,
+        "outcome": outcome,
+        "arrived": outcome == "arrived",
+        "crashes": int(crashed),
+        "error": error,
+        "refusal_reason": strategic.get("last_refusal_reason", "") if outcome == REFUSED else "",
+        "arbiter_mode": arbiter.get("mode", ""),
+        "speed_factor": speed_factor,
+        "goal_m": [float(v) for v in goal_m],
+        "goal_cell": list(goal_cell) if goal_cell is not None else None,
+        "start_cell": list(start),
+        "steps": len(cells) - 1 if cells else 0,
+        "measured_steps": len(measured),
+        "outage_steps": outage_steps,
+        "outage_pct": round(100.0 * outage_steps / len(measured), 2) if measured else 0.0,
+        "snr_threshold_db": threshold_db,
+        "path_length_m": round(length_m, 3),
+        "optimal_path_length_m": None if optimum_m is None else round(optimum_m, 3),
+        "path_ratio": round(length_m / optimum_m, 4) if optimum_m else None,
+        "detour_steps": int(_json_value(arbiter, "detour_steps_used", 0)),
+        "flight_time_sim_s": float(_json_value(arbiter, "flight_time_s", 0.0)),
+        "wall_time_s": {"startup": round(times.startup_s, 3), "flight": round(times.flight_s, 3),
+                        "total": round(times.total_s, 3)},
+        "strategic_train_time_s": float(_json_value(strategic, "train_time_s", 0.0)),
+        "flown": flown,
+        "optimal_cells": [list(c) for c in optimum] if optimum else [],
+    }
+
+
+def _optimum(world: World, start: Cell, goal: Cell | None) -> list[Cell] | None:
+    if goal is None or world.occupied[start] or world.occupied[goal]:
+        return None
+    return shortest_path(world.occupied, start, goal)
+
+
+def summary_lines(report: Mapping[str, Any]) -> list[str]:
+    """The one-screen summary of a report."""
+    lines = [f"mission {report['scenario']}{' in ' + report['namespace'] if report['namespace'] else ''}: "
+             f"{report['outcome'].upper()}"]
+    if report["error"]:
+        lines.append(f"  error: {report['error']}")
+    if report["refusal_reason"]:
+        lines.append(f"  goal refused: {report['refusal_reason']}")
+    lines.append(f"  goal           {report['goal_m']} m (cell {report['goal_cell']}), "
+                 f"from cell {report['start_cell']}, arbiter mode {report['arbiter_mode'] or '?'}")
+    lines.append(f"  arrived        {'yes' if report['arrived'] else 'no'}")
+    lines.append(f"  crashes        {report['crashes']}")
+    lines.append(f"  outage steps   {report['outage_steps']} of {report['measured_steps']} measured "
+                 f"({report['outage_pct']:.1f} %), SNR threshold {report['snr_threshold_db']:g} dB")
+    optimum = report["optimal_path_length_m"]
+    if optimum:
+        lines.append(f"  path length    {report['path_length_m']:.0f} m in {report['steps']} steps; "
+                     f"A* optimum {optimum:.0f} m (x{report['path_ratio']:.3f}), "
+                     f"{report['detour_steps']} detour steps")
+    else:
+        lines.append(f"  path length    {report['path_length_m']:.0f} m in {report['steps']} steps")
+    wall = report["wall_time_s"]
+    speed = report["speed_factor"] if report["speed_factor"] is not None else "default"
+    lines.append(f"  flight time    {report['flight_time_sim_s']:.1f} s sim, {wall['flight']:.1f} s wall "
+                 f"(speed factor {speed}); start-up {wall['startup']:.1f} s, "
+                 f"total {wall['total']:.1f} s wall")
+    return lines
+
+
+def write_json(path: str | os.PathLike[str], report: Mapping[str, Any]) -> None:
+    with open(path, "w", encoding="utf-8") as handle:
+        json.dump(report, handle, indent=1, allow_nan=False)
+        handle.write("\n")
+
+
+def flight_layer(report: Mapping[str, Any], world: World) -> int:
+    """The altitude layer drawn under the path: the one the flight spent most steps in."""
+    ks = [c["cell"][2] for c in report["flown"]]
+    if not ks:
+        return int(world.takeoff_cell[2])
+    values, counts = np.unique(ks, return_counts=True)
+    return int(values[np.argmax(counts)])
+
+
+def render_flight_png(
+    path: str | os.PathLike[str], report: Mapping[str, Any], world: World, radio_map: RadioMap
+) -> None:
+    """Left: the flown path (and the A* optimum) over the coverage map of the flight's main
+    altitude layer. Right: measured and predicted SNR and the altitude along the flight."""
+    layer_k = flight_layer(report, world)
+    c = world.grid.cell_size_m
+    cfg = world.config
+    fig, (ax_map, ax_snr) = plt.subplots(1, 2, figsize=(15, 6.5), gridspec_kw={"width_ratios": [1.1, 1]})
+    snr = np.array(radio_map.snr_db[:, :, layer_k], dtype=np.float64)
+    threshold = float(radio_map.config.snr_threshold_db)
+    extent = (0.0, cfg.size_x_m, 0.0, cfg.size_y_m)
+    image = ax_map.imshow(snr.T, origin="lower", extent=extent, cmap="viridis", interpolation="nearest")
+    fig.colorbar(image, ax=ax_map, shrink=0.85, label=f"model SNR at {(layer_k + 0.5) * c:g} m (dB)")
+    _overlay(ax_map, np.isnan(snr).T, extent, (0.55, 0.55, 0.55, 1.0))
+    with np.errstate(invalid="ignore"):
+        _overlay(ax_map, (snr < threshold).T, extent, (0.85, 0.1, 0.1, 0.45))
+    optimum = np.asarray(report["optimal_cells"], dtype=float)
+    if optimum.size:
+        ax_map.plot((optimum[:, 0] + 0.5) * c, (optimum[:, 1] + 0.5) * c, "--", color="white", lw=1.2,
+                    label=f"A* optimum ({report['optimal_path_length_m']:.0f} m)")
+    flown = np.asarray([s["cell"] for s in report["flown"]], dtype=float)
+    if flown.size:
+        ax_map.plot((flown[:, 0] + 0.5) * c, (flown[:, 1] + 0.5) * c, "-", color="orange", lw=2.0,
+                    label=f"flown ({report['path_length_m']:.0f} m)")
+        outage = [
+            i for i, s in enumerate(report["flown"]) if s["snr_db"] is not None and s["snr_db"] < threshold
+        ]
+        if outage:
+            ax_map.plot((flown[outage, 0] + 0.5) * c, (flown[outage, 1] + 0.5) * c, "x", color="red",
+                        ms=7, mew=2, label=f"outage steps ({len(outage)})")
+    start = world.grid.cell_center_m(tuple(report["start_cell"]))
+    ax_map.plot(start[0], start[1], "^", color="white", mec="black", ms=11, label="start")
+    if report["goal_cell"] is not None:
+        goal = world.grid.cell_center_m(tuple(report["goal_cell"]))
+        ax_map.plot(goal[0], goal[1], "*", color="yellow", mec="black", ms=16, label="goal")
+    ax_map.plot(world.bs_position_m[0], world.bs_position_m[1], "o", color="deepskyblue", mec="black", ms=10,
+                label="base station")
+    ax_map.set_xlim(0, cfg.size_x_m)
+    ax_map.set_ylim(0, cfg.size_y_m)
+    ax_map.set_xlabel("x east (m)")
+    ax_map.set_ylabel("y north (m)")
+    ax_map.legend(loc="upper left", fontsize=8, framealpha=0.85)
+    ax_map.set_title("flown path over the coverage map (grey: solid, red: outage)", fontsize=10)
+    _snr_panel(ax_snr, report, c)
+    fig.suptitle(
+        f"{report['scenario']}: {report['outcome']}, {report['steps']} steps, "
+        f"{report['outage_steps']} in outage ({report['outage_pct']:.1f} %), "
+        f"arbiter {report['arbiter_mode']}", fontsize=12,
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def _overlay(
+    ax: Any, mask: npt.NDArray[np.bool_], extent: tuple[float, ...], rgba: tuple[float, ...]
+) -> None:
+    layer = np.zeros(mask.shape + (4,))
+    layer[mask] = rgba
+    ax.imshow(layer, origin="lower", extent=extent, interpolation="nearest")
+
+
+def _snr_panel(ax: Any, report: Mapping[str, Any], cell_size_m: float) -> None:
+    steps = np.arange(len(report["flown"]))
+    measured = np.array([np.nan if s["snr_db"] is None else s["snr_db"] for s in report["flown"]])
+    predicted = np.array([s["map_snr_db"] for s in report["flown"]])
+    ax.plot(steps, measured, ".-", ms=3, lw=0.8, label="measured (link)")
+    ax.plot(steps, predicted, "-", lw=1.2, alpha=0.8, label="radio model")
+    ax.axhline(report["snr_threshold_db"], color="red", ls=":", label="outage threshold")
+    ax.set_xlabel("step")
+    ax.set_ylabel("SNR (dB)")
+    ax.legend(loc="upper left", fontsize=8)
+    altitude = ax.twinx()
+    altitude.plot(steps, [(s["cell"][2] + 0.5) * cell_size_m for s in report["flown"]], color="0.4", lw=1.0)
+    altitude.set_ylabel("altitude (m)", color="0.4")
+    ax.set_title("SNR and altitude along the flight", fontsize=10)

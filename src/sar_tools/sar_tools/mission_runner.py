@@ -1,0 +1,268 @@
+"""Start the mission's node executables as separate processes, exactly as ``ros2 run`` would.
+
+``ros2 run <pkg> <exe> --ros-args ...`` looks the package up in the ament index
+(``get_package_prefix``) and executes ``<prefix>/lib/<pkg>/<exe>`` with the remaining
+arguments. ``NodeGroup`` does the same for each node of a mission, and owns the processes
+for their whole life:
+
+* each node runs in a process group (session) of its own, so that a Ctrl-C typed in the
+  terminal reaches only the runner, which then stops the nodes in order;
+* on Linux each node also gets ``PR_SET_PDEATHSIG``, so that it is sent SIGTERM even when
+  the runner itself is killed with SIGKILL and has no chance to clean up;
+* ``stop`` sends SIGINT (what ``ros2 run`` forwards on Ctrl-C, and what rclpy turns into a
+  clean shutdown), then SIGTERM, then SIGKILL, each with a deadline, to the whole group, so
+  that no process is left behind.
+
+No rclpy here: this module only deals with executables, arguments and processes.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
+# The four executables of a simulated mission, in start order: the simulator first so
+# that /clock runs before the nodes that use sim time start their timers.
+MISSION_NODES: tuple[tuple[str, str], ...] = (
+    ("sar_sim", "uav_sim"),
+    ("sar_planner", "strategic_agent"),
+    ("sar_coverage", "coverage_agent"),
+    ("sar_arbiter", "arbiter"),
+)
+
+# Linux prctl option that asks the kernel to signal a child when its parent dies.
+_PR_SET_PDEATHSIG = 1
+
+
+class NodeStartError(RuntimeError):
+    """An executable could not be found or started."""
+
+
+@dataclass(frozen=True)
+class NodeLaunch:
+    """One node process: ``ros2 run <package> <executable> --ros-args <ros_args>``."""
+
+    package: str
+    executable: str
+    ros_args: tuple[str, ...] = ()
+
+    @property
+    def name(self) -> str:
+        return self.executable
+
+
+def find_executable(package: str, executable: str) -> Path:
+    """``<prefix>/lib/<package>/<executable>`` from the ament index, as ``ros2 run`` finds it.
+
+    Raises NodeStartError when the package is not on ``AMENT_PREFIX_PATH`` (the workspace is
+    not sourced) or the file is missing or not executable (the workspace is not built).
+    """
+    try:
+        prefix = Path(get_package_prefix(package))
+    except (PackageNotFoundError, KeyError) as error:
+        raise NodeStartError(
+            f"package {package!r} not found in the ament index ({error}); "
+            "source install/setup.bash or use scripts/in-workspace"
+        ) from error
+    path = prefix / "lib" / package / executable
+    if not path.is_file() or not os.access(path, os.X_OK):
+        raise NodeStartError(f"{path} is missing or not executable; run 'make build'")
+    return path
+
+
+def format_parameter(value: Any) -> str:
+    """A parameter value as ``-p name:=value`` expects it (YAML scalar syntax)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(format_parameter(v) for v in value) + "]"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def ros_arguments(
+    params_file: Path | None,
+    namespace: str = "",
+    parameters: Mapping[str, Any] | None = None,
+) -> tuple[str, ...]:
+    """The ``--ros-args`` part of a node's command line.
+
+    ``namespace`` ("" or "/uav2") remaps the node's namespace, which moves every relative
+    topic; ``parameters`` are given with ``-p`` and override the params file.
+    """
+    args: list[str] = []
+    if params_file is not None:
+        args += ["--params-file", str(params_file)]
+    if namespace:
+        if not namespace.startswith("/"):
+            raise ValueError(f"namespace must start with '/': got {namespace!r}")
+        args += ["-r", f"__ns:={namespace}"]
+    for name, value in (parameters or {}).items():
+        args += ["-p", f"{name}:={format_parameter(value)}"]
+    return tuple(args)
+
+
+def node_command(launch: NodeLaunch) -> list[str]:
+    """The argv that ``ros2 run`` would execute for ``launch``."""
+    command = [str(find_executable(launch.package, launch.executable))]
+    if launch.ros_args:
+        command += ["--ros-args", *launch.ros_args]
+    return command
+
+
+def node_environment(base: Mapping[str, str] | None = None) -> dict[str, str]:
+    """The environment of a node process: the caller's, with DDS kept to loopback."""
+    env = dict(os.environ if base is None else base)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    # Node logs go to files; unbuffered output keeps them complete if a node dies.
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    """Child-side set-up between fork and exec: SIGTERM when the runner dies."""
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    # The parent may have died before prctl took effect.
+    if os.getppid() != parent_pid:
+        os._exit(1)
+
+
+@dataclass
+class NodeProcess:
+    """A started node: its launch, process and log file."""
+
+    launch: NodeLaunch
+    process: subprocess.Popen[bytes]
+    log_path: Path
+
+    @property
+    def name(self) -> str:
+        return self.launch.name
+
+    def log_tail(self, max_lines: int) -> str:
+        try:
+            lines = self.log_path.read_text(errors="replace").splitlines()
+        except OSError:
+            return ""
+        return "\n".join(lines[-max_lines:])
+
+
+@dataclass
+class NodeGroup:
+    """The node processes of one mission. Use as a context manager: exit stops them all."""
+
+    launches: Sequence[NodeLaunch]
+    log_dir: Path
+    env: Mapping[str, str] = field(default_factory=node_environment)
+    stop_timeout_s: float = 5.0
+    processes: list[NodeProcess] = field(default_factory=list)
+
+    def start(self) -> None:
+        """Start every node; on failure the ones already started are stopped."""
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        commands = [(launch, node_command(launch)) for launch in self.launches]
+        parent_pid = os.getpid()
+        preexec = (lambda: _die_with_parent(parent_pid)) if sys.platform.startswith("linux") else None
+        try:
+            for launch, command in commands:
+                log_path = self.log_dir / f"{launch.name}.log"
+                with open(log_path, "wb") as log:
+                    process = subprocess.Popen(
+                        command,
+                        stdin=subprocess.DEVNULL,
+                        stdout=log,
+                        stderr=subprocess.STDOUT,
+                        env=dict(self.env),
+                        start_new_session=True,
+                        preexec_fn=preexec,
+                    )
+                self.processes.append(NodeProcess(launch, process, log_path))
+        except OSError as error:
+            self.stop()
+            raise NodeStartError(f"could not start {launch.name}: {error}") from error
+
+    def exited(self) -> list[NodeProcess]:
+        """Nodes whose process has ended (a node never ends by itself during a mission)."""
+        return [p for p in self.processes if p.process.poll() is not None]
+
+    def running(self) -> list[NodeProcess]:
+        return [p for p in self.processes if p.process.poll() is None]
+
+    def stop(self) -> dict[str, int]:
+        """Stop every node: SIGINT, then SIGTERM, then SIGKILL, each with a deadline.
+
+        Returns each node's exit code (negative: killed by that signal number).
+        """
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            alive = self.running()
+            if not alive:
+                break
+            for node in alive:
+                _signal_group(node.process, sig)
+            _wait_all(alive, self.stop_timeout_s)
+        # Reap the group: a node may have started helpers (none do today) that outlive it.
+        for node in self.processes:
+            _signal_group(node.process, signal.SIGKILL)
+        return {p.name: int(p.process.returncode) for p in self.processes if p.process.returncode is not None}
+
+    def __enter__(self) -> NodeGroup:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+
+def _signal_group(process: subprocess.Popen[bytes], sig: int) -> None:
+    with contextlib.suppress(ProcessLookupError, PermissionError):
+        # Each node leads its own session, so its process group id is its pid.
+        os.killpg(process.pid, sig)
+
+
+def _wait_all(nodes: Sequence[NodeProcess], timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    for node in nodes:
+        remaining = max(0.0, deadline - time.monotonic())
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            node.process.wait(timeout=remaining)
+
+
+class StopRequested(KeyboardInterrupt):
+    """SIGINT or SIGTERM arrived: unwind so that every ``finally`` stops its nodes."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+@contextlib.contextmanager
+def stop_on_signals() -> Iterator[None]:
+    """Turn SIGINT and SIGTERM into ``StopRequested`` in the main thread, for this block.
+
+    SIGTERM's default action would end the runner at once and orphan the nodes; raising
+    instead lets the context managers stop them. The previous handlers come back on exit.
+    """
+
+    def handler(signum: int, _frame: FrameType | None) -> None:
+        raise StopRequested(signum)
+
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
