@@ -435,6 +435,8 @@ def test_lost_heartbeat_stops_all_sending_and_stays_stopped(autopilot: str) -> N
     sent = len(loop.sent)
     loop.emulator.heartbeats_enabled = True
     loop.run_for(3.0)
+    loop.protocol.request_stop(loop.now_s)  # nothing to hand over: the link was lost
+    loop.run_for(1.0)
     assert {m.get_type() for m in loop.sent[sent:]} == {"HEARTBEAT"}
     assert loop.protocol.state is BridgeState.LINK_LOST
 

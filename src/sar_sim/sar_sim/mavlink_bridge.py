@@ -12,6 +12,7 @@ through ``sar_sim.frames`` with the origin resolved by ``mission_geometry``.
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from collections.abc import Callable
@@ -36,6 +37,7 @@ from sar_sim.mavlink_protocol import (
 )
 
 Vector3 = npt.NDArray[np.float64]
+_LOG = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -188,7 +190,12 @@ class MavlinkBridge:
                 self._emit(LogEvent(LogLevel.ERROR, self.io_error))
                 return
             for event in events:
-                self._emit(event)
+                try:
+                    self._emit(event)
+                except Exception:
+                    # A fault in the consumer (the ROS side) must not silence the setpoint
+                    # stream or the watchdogs: it is logged with its traceback, the loop goes on.
+                    _LOG.exception("the bridge's event callback failed on %r", event)
             connection.select(self.config.io_poll_s)
 
     def _emit(self, event: Event) -> None:

@@ -131,6 +131,10 @@ class MavlinkBridgeNode(Node):
         if isinstance(event, LogEvent):
             self._log(event)
             return
+        if isinstance(event, StateEvent):
+            self.get_logger().info(f"bridge {event.state.value}: {event.reason}")
+            self._publish_status()
+            return
         if self._closing:
             return
         if isinstance(event, PoseEvent):
@@ -141,9 +145,6 @@ class MavlinkBridgeNode(Node):
                     self.link_source = LINK_FROM_AUTOPILOT
                     self.get_logger().info(f"link topic from the {LINK_FROM_AUTOPILOT}")
                 self.link_pub.publish(encode_link(self._last_pose_stamp, event.snr_db, event.rsrp_dbm))
-        elif isinstance(event, StateEvent):
-            self.get_logger().info(f"bridge {event.state.value}: {event.reason}")
-            self._publish_status()
 
     def _publish_pose(self, event: PoseEvent) -> None:
         stamp = self.get_clock().now().to_msg()
@@ -162,10 +163,14 @@ class MavlinkBridgeNode(Node):
                 self.link_pub.publish(encode_link(stamp, snr_db, rsrp_dbm))
 
     def _log(self, event: LogEvent) -> None:
+        # rclpy ties a severity to each call site, so each level gets its own line.
         logger = self.get_logger()
-        {LogLevel.INFO: logger.info, LogLevel.WARNING: logger.warning, LogLevel.ERROR: logger.error}[
-            event.level
-        ](event.text)
+        if event.level is LogLevel.ERROR:
+            logger.error(event.text)
+        elif event.level is LogLevel.WARNING:
+            logger.warning(event.text)
+        else:
+            logger.info(event.text)
 
     # --- status -------------------------------------------------------------------------
 

@@ -465,6 +465,8 @@ class FlightProtocol:
         """Begin a safe stop: a vehicle in OFFBOARD/GUIDED is first commanded to the failsafe
         action's mode (or to hold when disarmed), then the stream stops. See ``finished``."""
         self._now = now_s
+        if self.finished:
+            return  # link lost, failed or overridden: nothing more is sent
         if not self._streaming and not self._vehicle_is_ours():
             self._abort_sequence()
             self._set_state(BridgeState.STOPPED, "stop requested")
@@ -777,13 +779,13 @@ class FlightProtocol:
             yield from self._set_mode(control)
             self.step = "arming"
             yield from self._command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
-            self.step = f"taking off to {self.takeoff_altitude_m} m"
+            self.step = f"taking off to {self.takeoff_altitude_m:.2f} m"
             yield from self._command(mavlink.MAV_CMD_NAV_TAKEOFF, *([0.0] * 6), self.takeoff_altitude_m)
-        self.step = f"climbing to {self.takeoff_altitude_m} m"
+        self.step = f"climbing to {self.takeoff_altitude_m:.2f} m"
         yield from self._wait_until(
             self._airborne_in_control,
             self.config.takeoff_timeout_s,
-            f"climb to {self.takeoff_altitude_m} m in {control.name}",
+            f"climb to {self.takeoff_altitude_m:.2f} m in {control.name}",
         )
         self._stream_ned = takeoff_point
         if self._planner_ned is not None:
@@ -792,7 +794,7 @@ class FlightProtocol:
             self._set_state(BridgeState.FOLLOWING, "airborne; following the planner")
         else:
             self._set_state(
-                BridgeState.READY, f"airborne at {self.takeoff_altitude_m} m; waiting for setpoints"
+                BridgeState.READY, f"airborne at {self.takeoff_altitude_m:.2f} m; waiting for setpoints"
             )
         self.step = ""
 
