@@ -38,12 +38,26 @@ def test_rewards_follow_the_distance_to_the_goal_and_the_obstacles() -> None:
     corner = agent.grid.flat_index((0, 0, 0))
     assert reward[corner].tolist() == [1.0, -5.0, 1.0, -5.0, 1.0, -5.0]
     assert agent.terminal[s, Action.PLUS_X] and not agent.terminal[corner].any()
+    q = agent.heuristic_q((4, 1, 1))
+    assert q[s, Action.PLUS_X] == -100.0  # known crash: its exact, terminal value
+    # -x: a penalty, then from (0, 1, 1) three closer-rewards and the arrival, discounted by 0.95.
+    g = 0.95
+    assert q[s, Action.MINUS_X] == np.float32(-2.0 + g * (1.0 + g + g**2 + g**3 * 100.0))
+
+
+def test_forget_drops_cached_tables() -> None:
+    agent = _open_agent(episodes=20)
+    first = agent.train((4, 3, 2))
+    agent.forget((4, 3, 2))
+    assert agent.train((4, 3, 2)) is not first
+    agent.forget()
+    assert agent.train((4, 3, 2)) is not first
 
 
 def test_heuristic_q_is_the_exact_value_on_an_open_grid() -> None:
     agent = _open_agent(gamma=1.0)
     goal = (4, 3, 2)
-    q = agent.heuristic_q(goal, agent.reward_table(goal))
+    q = agent.heuristic_q(goal)
     start = agent.grid.flat_index((0, 0, 0))
     # 9 moves closer from the origin: 8 step rewards, then the arrival reward.
     assert q[start, Action.PLUS_X] == 8.0 + 100.0

@@ -19,10 +19,10 @@ Reward (defaults; all are ``strategic.*`` parameters)
     * ``crash_penalty`` (-100), terminal, for entering an occupied cell;
     * ``arrival_reward`` (+100), terminal, for entering the goal.
     With 6-connectivity every move changes the L1 distance by one and decreases the
-    Euclidean distance exactly when it decreases the L1 distance, so a path of L moves from
-    L1 distance D earns ``(D + m) * reward_closer + m * penalty_farther`` with
-    ``m = (L - D) / 2`` away-moves: with ``penalty_farther < -reward_closer`` and gamma near 1
-    the best path is a shortest one.
+    Euclidean distance exactly when it decreases the L1 distance, so a path of D + 2m moves
+    from L1 distance D makes m away-moves and earns m * (reward_closer + penalty_farther)
+    more than a shortest path, undiscounted: with ``penalty_farther < -reward_closer`` every
+    detour costs, and the best path is a shortest one (for gamma near 1).
 
 Episode End
     Arrival or crash (terminal), or ``strategic.max_steps`` moves (a time limit).
@@ -30,11 +30,12 @@ Episode End
 Training (tuned defaults; ``StrategicConfig.paper()`` gives the paper's set-up)
     * exploring starts: ``1 - takeoff_start_fraction`` of the episodes start in a random
       free cell connected to the goal, the rest at the take-off cell;
-    * ``q_init: heuristic``: Q starts at the return of the obstacle-free shortest path
-      (known from the goal's position alone, not from the obstacles), an optimistic value
-      that steers the greedy choice towards unexplored short-cuts until Eq. 1 corrects it;
+    * ``q_init: heuristic`` (see ``heuristic_q``): a move into a known obstacle starts at the
+      crash penalty, every other move at its obstacle-free value, an optimistic start that
+      steers the greedy choice towards unexplored short-cuts until Eq. 1 corrects it;
     * alpha 1 (the transitions and rewards are deterministic, so a full step is exact),
-      gamma 0.99.
+      gamma 0.95 (0.99 flies marginally shorter paths from take-off but leaves more
+      cycles in the rarely visited cells away from it; docs/learning.md has the figures).
     Every update is Eq. 1 (``sar_core.qlearning``); nothing else writes the table.
 """
 
@@ -68,7 +69,7 @@ class StrategicConfig(QLearningConfig):
         1.0, "Learning rate of Eq. 1 (1 is exact for these deterministic moves; paper: 0.8)", "",
         min_value=0.0, min_exclusive=True, max_value=1.0,
     )
-    gamma: float = spec(0.99, "Discount factor of Eq. 1 (paper: 0.5)", "", min_value=0.0, max_value=1.0)
+    gamma: float = spec(0.95, "Discount factor of Eq. 1 (paper: 0.5)", "", min_value=0.0, max_value=1.0)
     epsilon_start: float = spec(0.1, "Exploration rate of episode 0", "", min_value=0.0, max_value=1.0)
     epsilon_floor: float = spec(0.0, "Lowest exploration rate", "", min_value=0.0, max_value=1.0)
     epsilon_decay: float = spec(
@@ -206,21 +207,32 @@ class StrategicAgent:
 
     # ------------------------------------------------------------------- the MDP
 
-    def reward_table(self, goal_cell: Cell) -> npt.NDArray[np.float32]:
-        """reward[s, a] for destination ``goal_cell`` (arrival is paid by the engine), float32 [S, A]."""
+    def reward_table(self, goal_cell: Cell, with_obstacles: bool = True) -> npt.NDArray[np.float32]:
+        """reward[s, a] for destination ``goal_cell`` (arrival is paid by the engine), float32 [S, A].
+
+        ``with_obstacles=False`` leaves out the crash penalty (the obstacle-free rewards).
+        """
         cfg = self.config
         goal = np.asarray(goal_cell, dtype=np.int64)
         dist2 = np.sum((self._cells - goal) ** 2, axis=1)  # squared distance in cells: exact integers
         closer = dist2[self.next_state] < dist2[:, None]
         reward = np.where(closer, cfg.reward_closer, cfg.penalty_farther)
         reward = np.where(self.off_grid, cfg.off_grid_penalty, reward)
-        reward = np.where(self.terminal, cfg.crash_penalty, reward)
+        if with_obstacles:
+            reward = np.where(self.terminal, cfg.crash_penalty, reward)
         return reward.astype(np.float32)
 
-    def heuristic_q(self, goal_cell: Cell, reward: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
-        """Q of every (s, a) if there were no obstacles: the step reward plus the discounted
-        return of a shortest obstacle-free path from the next cell (optimistic where there are)."""
+    def heuristic_q(self, goal_cell: Cell) -> npt.NDArray[np.float32]:
+        """The initial table of ``q_init: heuristic``, float32 [S, A].
+
+        A move into a known obstacle starts at its exact value, the crash penalty (a terminal
+        transition: nothing to bootstrap). Every other move starts at its value in an
+        obstacle-free region: the step reward plus the discounted return of a shortest
+        obstacle-free path from the next cell. Obstacles only lengthen paths, so this is an
+        upper bound that Eq. 1 lowers where detours are needed.
+        """
         cfg = self.config
+        reward = self.reward_table(goal_cell, with_obstacles=False)
         offset = np.abs(self._cells - np.asarray(goal_cell, dtype=np.int64))
         steps = offset.sum(axis=1) if cfg.connectivity == 6 else offset.max(axis=1)
         # From h >= 1 moves away: h - 1 closer-rewards, then the arrival reward.
@@ -233,6 +245,7 @@ class StrategicAgent:
         q = reward + g * value[self.next_state]
         goal_state = self.grid.flat_index(goal_cell)
         q = np.where(self.next_state == goal_state, cfg.arrival_reward, q)
+        q = np.where(self.terminal, cfg.crash_penalty, q)
         return np.ascontiguousarray(q, dtype=np.float32)
 
     # ------------------------------------------------------------------ training
@@ -250,7 +263,7 @@ class StrategicAgent:
         goal_state = self.grid.flat_index(goal)
         reward = self.reward_table(goal)
         if cfg.q_init == "heuristic":
-            q = self.heuristic_q(goal, reward)
+            q = self.heuristic_q(goal)
         else:
             q = np.zeros(self.next_state.shape, dtype=np.float32)
         kernel_seed, start_seed = self._seed_sequence(goal_state).generate_state(2)
@@ -280,6 +293,13 @@ class StrategicAgent:
             epsilon=np.zeros(0), updates=0,
         )
         self._tables[goal] = TrainingResult(goal_cell=goal, q=q, stats=empty, train_time_s=0.0)
+
+    def forget(self, goal_cell: object | None = None) -> None:
+        """Drop the cached table of ``goal_cell`` (all tables if None) to free memory."""
+        if goal_cell is None:
+            self._tables.clear()
+        else:
+            self._tables.pop(self._check_free("goal", goal_cell), None)
 
     def q_table(self, goal_cell: object) -> npt.NDArray[np.float32]:
         """The table for ``goal_cell``, trained now if needed."""
