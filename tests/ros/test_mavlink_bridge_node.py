@@ -116,6 +116,12 @@ def test_a_setpoint_moves_the_vehicle_pose_comes_back_in_map_and_ctrl_c_leaves_i
 ) -> None:
     status = bridge_run.wait_state("ready", START_TIMEOUT_S)
     assert status["autopilot"] == "px4" and status["mode"] == "OFFBOARD"
+    bridge_run.probe.wait_for(lambda: bool(bridge_run.poses), TIMEOUT_S, "the first pose")
+    # The planner first sees the vehicle airborne at the take-off cell's centre, never on the ground.
+    first = position_of(bridge_run.poses[0])
+    np.testing.assert_allclose(first[:2], GEOMETRY.origin_enu_m[:2], atol=1e-4)
+    takeoff_z = WORLD.grid.cell_center_m(WORLD.takeoff_cell)[2]
+    assert takeoff_z - 0.5 - 1e-4 <= first[2] <= takeoff_z + 1e-4
     origin = np.array(GEOMETRY.origin_enu_m)
     target = [origin[0] + 10.0, origin[1] - 20.0, origin[2] + 15.0]
     bridge_run.send_setpoint(target)

@@ -4,7 +4,8 @@ It stands in for ``uav_sim``, with the same topics, so the planner stack runs un
 
 * subscribes ``setpoint`` (PoseStamped in ``map``; refused when in another frame, not finite
   or outside the region, which makes the region a geofence) and streams it to the autopilot;
-* publishes ``pose`` (PoseStamped, ENU ``map``) and ``odom`` from LOCAL_POSITION_NED;
+* publishes ``pose`` (PoseStamped, ENU ``map``) and ``odom`` from LOCAL_POSITION_NED, from
+  the moment the vehicle is airborne at the take-off altitude (or monitored);
 * publishes ``link`` from the autopilot's RADIO_STATUS or, when it reports none, from the
   radio model at the reported position (hardware in the loop), per ``mavlink.link_source``;
 * publishes ``status`` (HEARTBEAT, GLOBAL_POSITION_INT, SYS_STATUS, the bridge's state)
@@ -56,6 +57,10 @@ LINK_NONE = "none"
 STOP_MARGIN_S = 1.0
 """Extra time, beyond one command deadline, that shutdown waits for the safe-mode ACK."""
 
+# The planner sees the vehicle from the moment it is airborne at the take-off altitude (as the
+# simulated UAV starts in the take-off cell), never on the ground below it, where the take-off
+# cell's column may be solid: a ground pose could read as a crash.
+HIDDEN_POSE_STATES = {BridgeState.CONNECTING, BridgeState.STARTING}
 ERROR_STATES = {BridgeState.FAILED, BridgeState.LINK_LOST}
 WARN_STATES = {BridgeState.HOLDING, BridgeState.FAILSAFE, BridgeState.EXITING, BridgeState.OVERRIDDEN}
 
@@ -147,6 +152,8 @@ class MavlinkBridgeNode(Node):
                 self.link_pub.publish(encode_link(self._last_pose_stamp, event.snr_db, event.rsrp_dbm))
 
     def _publish_pose(self, event: PoseEvent) -> None:
+        if self.bridge.state in HIDDEN_POSE_STATES:
+            return
         stamp = self.get_clock().now().to_msg()
         self._last_pose_stamp = stamp
         pose = encode_pose(stamp, event.position_enu_m)
