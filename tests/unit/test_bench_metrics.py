@@ -23,7 +23,9 @@ THRESHOLD_DB = 10.0
 
 def record(outcome: FlightOutcome, snr_db: list[float], length_m: float) -> FlightRecord:
     cells = [(i, 0, 0) for i in range(len(snr_db))]
-    return FlightRecord(cells=cells, outcome=outcome, steps=len(cells) - 1, path_length_m=length_m, snr_db=snr_db)
+    return FlightRecord(
+        cells=cells, outcome=outcome, steps=len(cells) - 1, path_length_m=length_m, snr_db=snr_db
+    )
 
 
 def flights() -> list[ScoredFlight]:
@@ -47,7 +49,8 @@ def test_outage_steps_count_moves_into_outage_cells_only() -> None:
 
 
 def test_outage_steps_needs_one_snr_per_cell() -> None:
-    bad = FlightRecord(cells=[(0, 0, 0), (1, 0, 0)], outcome=FlightOutcome.ARRIVED, steps=1, path_length_m=10.0)
+    cells = [(0, 0, 0), (1, 0, 0)]
+    bad = FlightRecord(cells=cells, outcome=FlightOutcome.ARRIVED, steps=1, path_length_m=10.0)
     with pytest.raises(ConfigError, match="record.snr_db"):
         outage_steps(bad, THRESHOLD_DB)
 

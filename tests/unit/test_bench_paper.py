@@ -85,7 +85,8 @@ def test_min_outage_enters_no_more_outage_than_any_arrived_flight_to_the_same_de
         threshold = scenario["snr_threshold_db"]
         best = {tuple(f["destination_cell"]): outage_of(f, threshold)
                 for f in flights_by(data, scenario["name"], "min_outage")}
-        shortest = {tuple(f["destination_cell"]): len(f["cells"]) for f in flights_by(data, scenario["name"], "astar")}
+        shortest = {tuple(f["destination_cell"]): len(f["cells"])
+                    for f in flights_by(data, scenario["name"], "astar")}
         assert len(best) == FLIGHTS  # distinct destinations, the same for every method
         for method in METHODS:
             for f in flights_by(data, scenario["name"], method):
@@ -128,7 +129,9 @@ def test_worlds_pngs_and_readme(run: dict[str, Any]) -> None:
     assert "old table" not in text and "Table II (paper)" in text
 
 
-def test_readme_without_markers_fails_before_running(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_readme_without_markers_fails_before_running(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     readme = tmp_path / "README.md"
     readme.write_text("# no markers here\n")
     assert main(["bench", "paper", "--quick", "--readme", str(readme)]) == 2
