@@ -18,7 +18,9 @@ the format version is known, and that world and configuration match what the cal
 
 Writes go to a temporary file in the same directory, are flushed and fsync-ed, and then
 ``os.replace``-d over the old file, so a kill at any point leaves either the old file or the
-new one, never a mix. A failed write (disk full, read-only directory) raises
+new one, never a mix. A writer holds an exclusive ``flock`` on its temporary file until the
+rename; a temporary file nobody holds was left by a killed writer, and the next write to the
+directory removes it, so killed writes never pile up. A failed write (disk full, read-only directory) raises
 ``StoreWriteError`` and leaves the old file untouched; ``get_or_train`` then keeps the
 freshly trained table in memory and says so in its result.
 """
@@ -28,6 +30,7 @@ from __future__ import annotations
 import contextlib
 import enum
 import errno
+import fcntl
 import hashlib
 import json
 import os
@@ -47,6 +50,7 @@ MAGIC = b"SARQTAB\n"
 _LENGTH = struct.Struct("<I")
 _DIGEST_BYTES = 32
 _SUFFIX = ".qtab"
+_TEMP_SUFFIX = ".tmp"
 TABLE_FILE_MODE = 0o644
 # Names become file names: keep them to a portable alphabet.
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}$")
@@ -341,15 +345,19 @@ def _atomic_write(path: Path, payload: bytes) -> None:
     temp_name: str | None = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, temp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        _remove_orphaned_temp_files(path.parent)
+        fd, temp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=_TEMP_SUFFIX, dir=path.parent)
+        # The lock marks the temp file as in use until the rename (see _remove_orphaned_temp_files).
+        fcntl.flock(fd, fcntl.LOCK_EX)
         # mkstemp creates the file private (0600); a table is as readable as any data file.
         os.fchmod(fd, TABLE_FILE_MODE)
         with os.fdopen(fd, "wb") as handle:
             handle.write(payload)
             handle.flush()
             os.fsync(handle.fileno())
-        os.replace(temp_name, path)
-        temp_name = None
+            # Renamed while still open and locked, so no cleaner can take it in between.
+            os.replace(temp_name, path)
+            temp_name = None
         _fsync_directory(path.parent)
     except OSError as error:
         reason = {
@@ -367,6 +375,29 @@ def _atomic_write(path: Path, payload: bytes) -> None:
         if temp_name is not None:
             with contextlib.suppress(OSError):
                 os.unlink(temp_name)
+
+
+def _remove_orphaned_temp_files(directory: Path) -> None:
+    """Delete the temp files of killed writers: those whose ``flock`` nobody holds.
+
+    A live writer holds its lock from just after ``mkstemp`` to the rename. A cleaner that
+    comes in the microseconds before the lock is taken makes that write fail with
+    StoreWriteError (the old file intact), never a corrupt table.
+    """
+    for candidate in directory.glob(f".*{_SUFFIX}.*{_TEMP_SUFFIX}"):
+        try:
+            fd = os.open(candidate, os.O_RDONLY)
+        except OSError:
+            continue
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            continue  # a live writer holds it
+        else:
+            with contextlib.suppress(OSError):
+                os.unlink(candidate)
+        finally:
+            os.close(fd)
 
 
 def _fsync_directory(directory: Path) -> None:
