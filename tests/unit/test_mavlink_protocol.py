@@ -273,6 +273,17 @@ def test_ardupilot_guided_handshake_then_setpoints_move_the_vehicle() -> None:
     assert [setpoints[-1].x, setpoints[-1].y, setpoints[-1].z] == [30.0, -20.0, -15.0]
 
 
+def test_a_new_setpoint_is_sent_on_the_next_poll() -> None:
+    loop = Loop("ardupilot")
+    loop.run_until(loop.state_is(BridgeState.READY), 15.0)
+    loop.run_for(0.05)  # between two ticks of the 10 Hz stream
+    sent = len(loop.sent)
+    loop.setpoint([1.0, 2.0, -6.0])
+    loop.step()
+    (target,) = [m for m in loop.sent[sent:] if m.get_type() == "SET_POSITION_TARGET_LOCAL_NED"]
+    assert [target.x, target.y, target.z] == [1.0, 2.0, -6.0]
+
+
 def test_setpoints_stream_at_a_steady_rate() -> None:
     loop = Loop("ardupilot", config=bridge_config(setpoint_rate_hz=10.0))
     loop.run_until(loop.state_is(BridgeState.READY), 15.0)

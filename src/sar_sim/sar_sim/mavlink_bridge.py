@@ -77,11 +77,13 @@ def mission_geometry(world: Any, config: MavlinkConfig) -> MissionGeometry:
 
 @dataclass(frozen=True)
 class PoseEvent:
-    """A LOCAL_POSITION_NED in ``map``: position (m), velocity (m/s) and yaw (rad), all ENU."""
+    """A LOCAL_POSITION_NED in ``map``: position (m), velocity (m/s) and yaw (rad), all ENU, and
+    the autopilot's timestamp of it (ms since boot)."""
 
     position_enu_m: Vector3
     velocity_enu_mps: Vector3
     yaw_enu_rad: float
+    time_boot_ms: int
 
 
 BridgeEvent = Event | PoseEvent
@@ -203,6 +205,6 @@ class MavlinkBridge:
             origin = self.geometry.origin_enu_m
             position, yaw = ned_to_enu(event.position_ned_m, event.yaw_ned_rad, origin)
             velocity, _ = ned_to_enu(event.velocity_ned_mps)
-            self._on_event(PoseEvent(position, velocity, yaw))
+            self._on_event(PoseEvent(position, velocity, yaw, event.time_boot_ms))
         else:
             self._on_event(event)

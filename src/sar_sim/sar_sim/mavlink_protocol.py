@@ -324,6 +324,8 @@ class PositionEvent:
     position_ned_m: Vector3
     velocity_ned_mps: Vector3
     yaw_ned_rad: float
+    time_boot_ms: int
+    """The autopilot's own timestamp of the sample (ms since it booted)."""
 
 
 @dataclass(frozen=True)
@@ -457,6 +459,8 @@ class FlightProtocol:
                 self._set_state(BridgeState.FOLLOWING, "planner setpoint received")
             self._planner_ned, self._planner_s = position, now_s
             self._stream_ned = position
+            # A new target goes out on the next poll, not at the next tick of the stream.
+            self._next_setpoint_s = now_s
         elif self._ignored_in is not self.state:
             self._ignored_in = self.state
             self._log(LogEvent(LogLevel.WARNING, f"setpoints ignored while {self.state.value}"))
@@ -602,6 +606,7 @@ class FlightProtocol:
             position_ned_m=np.array([msg.x, msg.y, msg.z], dtype=np.float64),
             velocity_ned_mps=np.array([msg.vx, msg.vy, msg.vz], dtype=np.float64),
             yaw_ned_rad=self.telemetry.yaw_ned_rad,
+            time_boot_ms=int(msg.time_boot_ms),
         )
         if not (np.all(np.isfinite(event.position_ned_m)) and np.all(np.isfinite(event.velocity_ned_mps))):
             self._count_garbage("non-finite LOCAL_POSITION_NED", msg)
