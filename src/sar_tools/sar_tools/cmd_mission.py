@@ -49,7 +49,7 @@ from sar_tools.mission_report import (
     summary_lines,
     write_json,
 )
-from sar_tools.mission_runner import StopRequested, stop_on_signals
+from sar_tools.mission_runner import NodeStartError, StopRequested, stop_on_signals
 
 EXIT_ARRIVED = 0
 EXIT_NOT_ARRIVED = 1
@@ -120,7 +120,10 @@ def run(args: argparse.Namespace) -> int:
     log_dir = Path(args.log_dir) if args.log_dir else default_log_dir()
 
     started = time.monotonic()
-    mission = Mission(spec, log_dir)
+    try:
+        mission = Mission(spec, log_dir)
+    except NodeStartError as error:
+        raise UserError(str(error)) from error
     outcome, error, startup_s = NO_RESULT, "", 0.0
     statuses: dict[str, dict[str, str]] = {}
     context = None
@@ -132,7 +135,7 @@ def run(args: argparse.Namespace) -> int:
                 outcome = mission.outcome()
             except NodeCrashed as crash:
                 outcome, error = NODE_CRASHED, str(crash)
-            except MissionError as failure:
+            except (MissionError, NodeStartError) as failure:
                 error = str(failure)
             except StopRequested as stop:
                 outcome, error = INTERRUPTED, f"stopped by {stop}"

@@ -78,7 +78,7 @@ class Mission:
 
     def __init__(self, spec: MissionSpec, log_dir: Path, stop_timeout_s: float = 5.0) -> None:
         self.spec = spec
-        self.group = NodeGroup(spec.launches(), log_dir, stop_timeout_s=stop_timeout_s)
+        self.group = NodeGroup.of_launches(spec.launches(), log_dir, stop_timeout_s=stop_timeout_s)
         self.client: MissionClient | None = None
         self.goal_sent_at: float | None = None
         self.ended_at: float | None = None

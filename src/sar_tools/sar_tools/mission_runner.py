@@ -32,6 +32,7 @@ from types import FrameType
 from typing import Any
 
 from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+from sar_core.errors import ConfigError
 
 # The four executables of a simulated mission, in start order: the simulator first so
 # that /clock runs before the nodes that use sim time start their timers.
@@ -107,8 +108,8 @@ def ros_arguments(
     if params_file is not None:
         args += ["--params-file", str(params_file)]
     if namespace:
-        if not namespace.startswith("/"):
-            raise ValueError(f"namespace must start with '/': got {namespace!r}")
+        if not namespace.startswith("/") or namespace.endswith("/") or " " in namespace:
+            raise ConfigError("namespace", namespace, "'' or a ROS namespace such as /uav2")
         args += ["-r", f"__ns:={namespace}"]
     for name, value in (parameters or {}).items():
         args += ["-p", f"{name}:={format_parameter(value)}"]
@@ -132,10 +133,15 @@ def node_environment(base: Mapping[str, str] | None = None) -> dict[str, str]:
     return env
 
 
+# Loaded here, not in the child: between fork and exec only async-signal-safe work is sound,
+# and loading a library is not.
+_LIBC = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith("linux") else None
+
+
 def _die_with_parent(parent_pid: int) -> None:
     """Child-side set-up between fork and exec: SIGTERM when the runner dies."""
-    libc = ctypes.CDLL(None, use_errno=True)
-    libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    if _LIBC is not None:
+        _LIBC.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
     # The parent may have died before prctl took effect.
     if os.getppid() != parent_pid:
         os._exit(1)
@@ -143,15 +149,12 @@ def _die_with_parent(parent_pid: int) -> None:
 
 @dataclass
 class NodeProcess:
-    """A started node: its launch, process and log file."""
+    """A started node: its name, command, process and log file."""
 
-    launch: NodeLaunch
+    name: str
+    command: list[str]
     process: subprocess.Popen[bytes]
     log_path: Path
-
-    @property
-    def name(self) -> str:
-        return self.launch.name
 
     def log_tail(self, max_lines: int) -> str:
         try:
@@ -163,26 +166,35 @@ class NodeProcess:
 
 @dataclass
 class NodeGroup:
-    """The node processes of one mission. Use as a context manager: exit stops them all."""
+    """The node processes of one mission. Use as a context manager: exit stops them all.
 
-    launches: Sequence[NodeLaunch]
+    ``commands`` maps each node's name to its argv (``node_command`` gives what ``ros2 run``
+    would execute); they start in that order.
+    """
+
+    commands: Mapping[str, Sequence[str]]
     log_dir: Path
     env: Mapping[str, str] = field(default_factory=node_environment)
     stop_timeout_s: float = 5.0
     processes: list[NodeProcess] = field(default_factory=list)
 
+    @classmethod
+    def of_launches(cls, launches: Sequence[NodeLaunch], log_dir: Path, **kwargs: Any) -> NodeGroup:
+        """The group of ``launches``, resolved through the ament index (NodeStartError if missing)."""
+        return cls({launch.name: node_command(launch) for launch in launches}, log_dir, **kwargs)
+
     def start(self) -> None:
         """Start every node; on failure the ones already started are stopped."""
         self.log_dir.mkdir(parents=True, exist_ok=True)
-        commands = [(launch, node_command(launch)) for launch in self.launches]
         parent_pid = os.getpid()
         preexec = (lambda: _die_with_parent(parent_pid)) if sys.platform.startswith("linux") else None
+        name = ""
         try:
-            for launch, command in commands:
-                log_path = self.log_dir / f"{launch.name}.log"
+            for name, command in self.commands.items():
+                log_path = self.log_dir / f"{name}.log"
                 with open(log_path, "wb") as log:
                     process = subprocess.Popen(
-                        command,
+                        list(command),
                         stdin=subprocess.DEVNULL,
                         stdout=log,
                         stderr=subprocess.STDOUT,
@@ -190,10 +202,10 @@ class NodeGroup:
                         start_new_session=True,
                         preexec_fn=preexec,
                     )
-                self.processes.append(NodeProcess(launch, process, log_path))
+                self.processes.append(NodeProcess(name, list(command), process, log_path))
         except OSError as error:
             self.stop()
-            raise NodeStartError(f"could not start {launch.name}: {error}") from error
+            raise NodeStartError(f"could not start {name}: {error}") from error
 
     def exited(self) -> list[NodeProcess]:
         """Nodes whose process has ended (a node never ends by itself during a mission)."""

@@ -1,0 +1,137 @@
+"""The mission report: figures from the arbiter's final status, the summary, the JSON and the PNG."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from sar_core.errors import ConfigError
+from sar_core.radio_map import RadioConfig, compute_radio_map
+from sar_core.reachability import reachable_mask
+from sar_core.world import WorldConfig, build_world
+from sar_tools.mission import MissionSpec, default_goal_cell
+from sar_tools.mission_report import (
+    MissionTimes,
+    build_report,
+    flight_layer,
+    render_flight_png,
+    summary_lines,
+    write_json,
+)
+from sar_tools.mission_runner import MISSION_NODES
+from test_mission_tracker import small_world
+
+TIMES = MissionTimes(startup_s=3.0, flight_s=12.5, total_s=16.0)
+
+
+def radio_map_of(world):  # noqa: ANN001, ANN201
+    return compute_radio_map(world, RadioConfig(f_mhz=1800.0, shadowing=False, snr_threshold_db=10.0))
+
+
+def arbiter_status(cells: list[list[int]], snr: list[float | None]) -> dict[str, str]:
+    """The key/value strings of an arbiter's final status (as sar_ros.encoding writes them)."""
+    return {
+        "state": "arrived", "mode": "safe", "flight_time_s": "6.5", "detour_steps_used": "2",
+        "flown_cells": json.dumps(cells), "step_snr_db": json.dumps(snr),
+        "step_sources": json.dumps(["agree"] * (len(cells) - 1) + ["final"]),
+    }
+
+
+def report_for(world, cells, snr, outcome="arrived", goal=(3, 0, 0)):  # noqa: ANN001, ANN201
+    return build_report(
+        scenario="tiny", namespace="", world=world, radio_map=radio_map_of(world),
+        goal_m=list(world.grid.cell_center_m(goal)), goal_cell=goal,
+        arbiter=arbiter_status(cells, snr), strategic={"train_time_s": "0.04"}, sim={"crashed": "false"},
+        outcome=outcome, error="", times=TIMES, speed_factor=10.0,
+    )
+
+
+def test_report_figures_come_from_the_flown_cells_and_measured_snr() -> None:
+    world = small_world()
+    # A detour of two moves: 0 -> up -> across -> down = 5 moves where A* needs 3.
+    cells = [[0, 0, 0], [0, 1, 0], [1, 1, 0], [2, 1, 0], [3, 1, 0], [3, 0, 0]]
+    report = report_for(world, cells, [12.0, 4.0, None, 15.0, 9.5, 20.0])
+    assert report["arrived"] is True and report["crashes"] == 0 and report["outcome"] == "arrived"
+    assert report["steps"] == 5 and report["path_length_m"] == 50.0
+    assert report["optimal_path_length_m"] == 30.0 and report["path_ratio"] == pytest.approx(5 / 3, abs=1e-4)
+    assert (report["measured_steps"], report["outage_steps"], report["outage_pct"]) == (5, 2, 40.0)
+    assert report["flown"][2]["snr_db"] is None and report["flown"][0]["position_m"] == [5.0, 5.0, 5.0]
+    assert report["flown"][0]["map_snr_db"] == round(float(radio_map_of(world).snr_db[0, 0, 0]), 3)
+    assert report["optimal_cells"] == [[0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 0, 0]]
+    assert report["flight_time_sim_s"] == 6.5 and report["detour_steps"] == 2
+    assert report["wall_time_s"] == {"startup": 3.0, "flight": 12.5, "total": 16.0}
+    json.dumps(report, allow_nan=False)
+
+
+def test_summary_shows_the_required_figures() -> None:
+    world = small_world()
+    text = "\n".join(summary_lines(report_for(world, [[0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 0, 0]],
+                                              [12.0, 4.0, 15.0, 20.0])))
+    assert "ARRIVED" in text and "arrived        yes" in text and "crashes        0" in text
+    assert "outage steps   1 of 4 measured (25.0 %)" in text
+    assert "A* optimum 30 m (x1.000)" in text
+    assert "6.5 s sim, 12.5 s wall" in text
+    assert len(text.splitlines()) <= 12
+
+
+def test_a_crash_reported_by_the_simulator_counts_even_if_the_arbiter_timed_out() -> None:
+    world = small_world()
+    report = build_report(
+        scenario="tiny", namespace="/uav2", world=world, radio_map=radio_map_of(world),
+        goal_m=[35.0, 5.0, 5.0], goal_cell=(3, 0, 0), arbiter={"state": "timed_out"}, strategic={},
+        sim={"crashed": "true"}, outcome="timed_out", error="", times=TIMES, speed_factor=None,
+    )
+    assert report["crashes"] == 1 and report["arrived"] is False and report["steps"] == 0
+    assert report["start_cell"] == [0, 0, 0] and "in /uav2" in summary_lines(report)[0]
+
+
+def test_a_refused_goal_reports_the_strategic_agents_reason() -> None:
+    world = small_world()
+    report = build_report(
+        scenario="tiny", namespace="", world=world, radio_map=radio_map_of(world),
+        goal_m=[500.0, 0.0, 0.0], goal_cell=None, arbiter={"state": "refused"},
+        strategic={"state": "refused", "last_refusal_reason": "goal.position: outside"}, sim={},
+        outcome="refused", error="", times=TIMES, speed_factor=None,
+    )
+    assert report["refusal_reason"] == "goal.position: outside" and report["optimal_path_length_m"] is None
+    assert any("goal refused: goal.position: outside" in line for line in summary_lines(report))
+
+
+def test_json_and_png_are_written(tmp_path: Path) -> None:
+    world = small_world()
+    cells = [[0, 0, 0], [0, 0, 1], [1, 0, 1], [2, 0, 1], [3, 0, 1], [3, 0, 0]]
+    report = report_for(world, cells, [12.0, 4.0, 8.0, 15.0, 9.5, 20.0])
+    assert flight_layer(report, world) == 1
+    write_json(tmp_path / "r.json", report)
+    assert json.loads((tmp_path / "r.json").read_text())["steps"] == 5
+    render_flight_png(tmp_path / "f.png", report, world, radio_map_of(world))
+    assert (tmp_path / "f.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_default_goal_is_the_farthest_reachable_cell_lowest_first() -> None:
+    world = small_world([(5, 3, 0)])
+    assert default_goal_cell(world, reachable_mask(world)) == (5, 3, 1)
+    scenario_world = build_world(WorldConfig(seed=2, obstacle_density=0.15))
+    goal = default_goal_cell(scenario_world, reachable_mask(scenario_world))
+    assert goal[:2] == (99, 99) and not scenario_world.occupied[goal]
+    lonely = small_world([(1, 0, 0), (0, 1, 0), (0, 0, 1)])
+    with pytest.raises(ConfigError, match="world"):
+        default_goal_cell(lonely, reachable_mask(lonely))
+
+
+def test_mission_spec_gives_every_node_the_scenario_file_namespace_and_overrides(tmp_path: Path) -> None:
+    class FakeScenario:
+        path = tmp_path / "s.yaml"
+
+    spec = MissionSpec(FakeScenario(), (1.0, 2.0, 3.0), "/uav2",  # type: ignore[arg-type]
+                       parameters={"uav_sim": {"sim.publish_clock": False}})
+    launches = spec.launches()
+    assert [(launch.package, launch.executable) for launch in launches] == list(MISSION_NODES)
+    for launch in launches:
+        args = " ".join(launch.ros_args)
+        assert f"--params-file {tmp_path / 's.yaml'}" in args and "-r __ns:=/uav2" in args
+        assert "-p use_sim_time:=true" in args
+        assert ("sim.publish_clock:=false" in args) == (launch.executable == "uav_sim")
+    assert np.array_equal(spec.goal_m, (1.0, 2.0, 3.0))

@@ -1,0 +1,184 @@
+"""The mission runner's process management: commands as `ros2 run` builds them, and no process left behind."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+from sar_core.errors import ConfigError
+from sar_tools.mission_runner import (
+    MISSION_NODES,
+    NodeGroup,
+    NodeLaunch,
+    NodeStartError,
+    StopRequested,
+    find_executable,
+    format_parameter,
+    node_command,
+    node_environment,
+    ros_arguments,
+    stop_on_signals,
+)
+
+PY = sys.executable
+# A node stand-in that ignores SIGINT and SIGTERM: only SIGKILL ends it.
+STUBBORN = "import signal, time; signal.signal(signal.SIGINT, signal.SIG_IGN); " \
+           "signal.signal(signal.SIGTERM, signal.SIG_IGN); print('up', flush=True); time.sleep(60)"
+# A node stand-in that ends on SIGINT like rclpy's run_node (exit 0).
+POLITE = "import time\ntry:\n    print('up', flush=True); time.sleep(60)\nexcept KeyboardInterrupt:\n    pass"
+
+
+def alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # A zombie is dead for our purpose; /proc tells them apart.
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
+    except OSError:
+        return False
+
+
+def wait_until(predicate, timeout_s: float = 5.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.02)
+    return predicate()
+
+
+def wait_for_line(path: Path, text: str, timeout_s: float = 5.0) -> None:
+    assert wait_until(lambda: path.exists() and text in path.read_text(), timeout_s), path.read_text()
+
+
+@pytest.mark.parametrize(
+    ("value", "text"),
+    [(True, "true"), (False, "false"), (3, "3"), (2.5, "2.5"), ("safe", "safe"), ([1.0, 2], "[1.0, 2]")],
+)
+def test_format_parameter_is_the_yaml_that_ros_args_expects(value: object, text: str) -> None:
+    assert format_parameter(value) == text
+
+
+def test_ros_arguments_params_file_namespace_and_overrides() -> None:
+    args = ros_arguments(Path("/x/s.yaml"), "/uav2", {"use_sim_time": True, "sim.speed_factor": 20.0})
+    assert args == ("--params-file", "/x/s.yaml", "-r", "__ns:=/uav2",
+                    "-p", "use_sim_time:=true", "-p", "sim.speed_factor:=20.0")
+    assert ros_arguments(None) == ()
+
+
+@pytest.mark.parametrize("namespace", ["uav2", "/uav2/", "/u v"])
+def test_ros_arguments_refuses_a_bad_namespace(namespace: str) -> None:
+    with pytest.raises(ConfigError, match="namespace"):
+        ros_arguments(None, namespace)
+
+
+def test_node_command_is_the_installed_executable_as_ros2_run_finds_it() -> None:
+    for package, executable in MISSION_NODES:
+        path = find_executable(package, executable)
+        assert path.parts[-3:] == ("lib", package, executable)
+        assert os.access(path, os.X_OK)
+    command = node_command(NodeLaunch("sar_arbiter", "arbiter", ("-p", "arbiter.mode:=paper")))
+    assert command[1:] == ["--ros-args", "-p", "arbiter.mode:=paper"]
+
+
+def test_find_executable_names_what_is_missing() -> None:
+    with pytest.raises(NodeStartError, match="not found in the ament index"):
+        find_executable("no_such_package", "x")
+    with pytest.raises(NodeStartError, match="missing or not executable"):
+        find_executable("sar_arbiter", "no_such_executable")
+
+
+def test_node_environment_keeps_dds_on_loopback() -> None:
+    env = node_environment({"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "X": "1"})
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and env["X"] == "1"
+
+
+def test_stop_interrupts_polite_nodes_with_sigint(tmp_path: Path) -> None:
+    group = NodeGroup({"a": [PY, "-c", POLITE], "b": [PY, "-c", POLITE]}, tmp_path, stop_timeout_s=5.0)
+    with group:
+        for name in ("a", "b"):
+            wait_for_line(tmp_path / f"{name}.log", "up")
+        pids = [p.process.pid for p in group.processes]
+        assert group.exited() == []
+    assert {p.name: p.process.returncode for p in group.processes} == {"a": 0, "b": 0}
+    assert not any(alive(pid) for pid in pids)
+
+
+def test_stop_escalates_to_sigkill_for_a_node_that_ignores_signals(tmp_path: Path) -> None:
+    group = NodeGroup({"stubborn": [PY, "-c", STUBBORN]}, tmp_path, stop_timeout_s=0.3)
+    group.start()
+    wait_for_line(tmp_path / "stubborn.log", "up")
+    codes = group.stop()
+    assert codes == {"stubborn": -signal.SIGKILL}
+
+
+def test_stop_also_ends_a_nodes_own_children(tmp_path: Path) -> None:
+    # The node starts a helper in its process group, then ignores every signal but SIGKILL.
+    script = textwrap.dedent(f"""
+        import signal, subprocess, time
+        child = subprocess.Popen(["sleep", "60"])
+        print("child", child.pid, flush=True)
+        {STUBBORN}
+    """)
+    group = NodeGroup({"parent": [PY, "-c", script]}, tmp_path, stop_timeout_s=0.3)
+    group.start()
+    wait_for_line(tmp_path / "parent.log", "up")
+    child_pid = int((tmp_path / "parent.log").read_text().split()[1])
+    assert alive(child_pid)
+    group.stop()
+    assert wait_until(lambda: not alive(child_pid))
+
+
+def test_exited_reports_a_node_that_died(tmp_path: Path) -> None:
+    group = NodeGroup({"ok": [PY, "-c", POLITE], "dies": [PY, "-c", "raise SystemExit(3)"]}, tmp_path)
+    with group:
+        assert wait_until(lambda: group.exited() != [])
+        assert [(p.name, p.process.returncode) for p in group.exited()] == [("dies", 3)]
+        assert [p.name for p in group.running()] == ["ok"]
+
+
+def test_a_command_that_cannot_start_stops_the_ones_already_started(tmp_path: Path) -> None:
+    group = NodeGroup({"ok": [PY, "-c", POLITE], "bad": [str(tmp_path / "missing")]}, tmp_path)
+    with pytest.raises(NodeStartError, match="could not start bad"):
+        group.start()
+    assert [p.name for p in group.processes] == ["ok"]
+    assert group.processes[0].process.returncode is not None
+
+
+def test_nodes_die_with_the_runner_even_when_it_is_killed(tmp_path: Path) -> None:
+    # A runner that starts a stubborn-free node and is then SIGKILLed: PR_SET_PDEATHSIG must
+    # deliver SIGTERM to the node, which has no handler for it and ends.
+    runner = textwrap.dedent(f"""
+        import sys, time
+        from pathlib import Path
+        from sar_tools.mission_runner import NodeGroup
+        group = NodeGroup({{"node": [{PY!r}, "-c", "import time; print('up', flush=True); time.sleep(60)"]}},
+                          Path({str(tmp_path)!r}))
+        group.start()
+        print(group.processes[0].process.pid, flush=True)
+        time.sleep(60)
+    """)
+    proc = subprocess.Popen([PY, "-c", runner], stdout=subprocess.PIPE, text=True)
+    node_pid = int(proc.stdout.readline())
+    wait_for_line(tmp_path / "node.log", "up")
+    proc.kill()
+    proc.wait()
+    assert wait_until(lambda: not alive(node_pid)), "the node outlived its killed runner"
+
+
+def test_stop_on_signals_turns_sigterm_into_stop_requested_and_restores_handlers() -> None:
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(StopRequested, match="SIGTERM"):
+        with stop_on_signals():
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(1.0)
+    assert signal.getsignal(signal.SIGTERM) is before
+    assert issubclass(StopRequested, KeyboardInterrupt)
