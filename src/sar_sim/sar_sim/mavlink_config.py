@@ -196,7 +196,8 @@ class MavlinkConfig:
     )
     origin_at_takeoff: bool = spec(
         True,
-        "The autopilot's local origin is the world's take-off point on the ground; false = origin_enu_m",
+        "The autopilot's local origin is on the ground below the centre of the world's take-off cell; "
+        "false = origin_enu_m",
     )
     origin_enu_m: list[float] = spec(
         [0.0, 0.0, 0.0],
