@@ -88,15 +88,25 @@ def encode_link(stamp: Time, snr_db: float, rsrp_dbm: float) -> JointState:
     return encode_named_vector(stamp, LINK_NAMES, (snr_db, rsrp_dbm))
 
 
+def _check_frame(msg: JointState, frame_id: str) -> None:
+    if msg.header.frame_id != frame_id:
+        raise ConfigError("header.frame_id", msg.header.frame_id, repr(frame_id))
+
+
 def decode_link(msg: JointState) -> LinkSample:
-    """The LinkSample of a ``link`` message; SNR and RSRP must be present and not NaN."""
+    """The LinkSample of a ``link`` message: frame ``map``, SNR and RSRP present and finite.
+
+    An infinite SNR is refused like a NaN: no receiver measures one, and downstream
+    (the coverage estimate, the outage count) it would poison every average it enters.
+    """
     values = decode_named_vector(msg)
     missing = [n for n in LINK_NAMES if n not in values]
     if missing:
         raise ConfigError("name", list(msg.name), f"names including {', '.join(LINK_NAMES)}")
     for name in LINK_NAMES:
-        if math.isnan(values[name]):
-            raise ConfigError(f"link.{name}", values[name], "a number (not NaN)")
+        if not math.isfinite(values[name]):
+            raise ConfigError(f"link.{name}", values[name], "a finite number (not NaN or inf)")
+    _check_frame(msg, MAP_FRAME)
     return LinkSample(stamp_to_ns(msg.header.stamp), values["snr_db"], values["rsrp_dbm"])
 
 
@@ -128,15 +138,20 @@ def encode_proposal(
 
 
 def decode_proposal(msg: JointState, action_names: Sequence[str] | None = None) -> Proposal:
-    """The Proposal of a JointState; ``action_names`` (if given) must match its names in order."""
+    """The Proposal of a JointState; ``action_names`` (if given) must match its names in order.
+
+    Q-values must be finite: the decision rule refuses a row with NaN or inf, so such a
+    proposal is refused here, where the node counts it, and never reaches the rule.
+    """
     if action_names is not None and list(msg.name) != list(action_names):
         raise ConfigError("name", list(msg.name), "the action names " + ", ".join(action_names))
     q = np.asarray(list(decode_named_vector(msg).values()), dtype=np.float64)
-    if np.any(np.isnan(q)):
-        raise ConfigError("position", q.tolist(), "Q-values that are not NaN")
+    if not np.all(np.isfinite(q)):
+        raise ConfigError("position", q.tolist(), "finite Q-values (no NaN or inf)")
     effort = list(msg.effort)
     if len(effort) != len(msg.name) or sorted(effort) != [0.0] * (len(effort) - 1) + [1.0]:
         raise ConfigError("effort", effort, "1.0 for exactly one action and 0.0 for the others")
+    _check_frame(msg, MAP_FRAME)
     return Proposal(
         stamp_ns=stamp_to_ns(msg.header.stamp),
         action_names=tuple(msg.name),
