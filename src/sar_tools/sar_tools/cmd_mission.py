@@ -38,6 +38,7 @@ from sar_tools.mission import (
     new_context,
 )
 from sar_tools.mission_client import MissionError, NodeCrashed
+from sar_tools.mission_mavlink import mavlink_spec, vehicle_line, vehicle_report
 from sar_tools.mission_report import (
     INTERRUPTED,
     NO_RESULT,
@@ -85,6 +86,10 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                         help="wall-clock deadline for the nodes to come up (default 60)")
     parser.add_argument("--namespace", default="", metavar="NS",
                         help="ROS namespace of this UAV's nodes, e.g. /uav2 (default: none)")
+    parser.add_argument("--mavlink", metavar="CONNECTION",
+                        help="fly through sar_sim's mavlink_bridge to the ArduPilot/PX4 autopilot at "
+                             "CONNECTION (udpin:/udpout:/tcp:HOST:PORT or a serial device) instead of "
+                             "uav_sim, in wall time (docs/mavlink.md)")
     parser.add_argument("--log-dir", metavar="DIR",
                         help="keep each node's output in DIR/<node>.log (default: a temporary "
                              "directory, removed after a mission that arrived)")
@@ -117,6 +122,8 @@ def run(args: argparse.Namespace) -> int:
     if args.mode is not None:
         parameters[ARBITER_NODE] = {"arbiter.mode": args.mode}
     spec = MissionSpec(scenario, goal_m, args.namespace, parameters=parameters)
+    if args.mavlink is not None:
+        spec = mavlink_spec(spec, args.mavlink)
     log_dir = Path(args.log_dir) if args.log_dir else default_log_dir()
 
     started = time.monotonic()
@@ -140,7 +147,7 @@ def run(args: argparse.Namespace) -> int:
             except StopRequested as stop:
                 outcome, error = INTERRUPTED, f"stopped by {stop}"
             finally:
-                statuses = {n: mission.status(n) for n in (ARBITER_NODE, STRATEGIC_NODE, SIM_NODE)}
+                statuses = {n: mission.status(n) for n in (ARBITER_NODE, STRATEGIC_NODE, spec.vehicle_node)}
                 mission.stop()
                 if context is not None:
                     rclpy.try_shutdown(context=context)
@@ -153,11 +160,12 @@ def run(args: argparse.Namespace) -> int:
     report = build_report(
         scenario=scenario.name, namespace=args.namespace, world=world, radio_map=radio_map,
         goal_m=goal_m, goal_cell=goal_cell, arbiter=statuses.get(ARBITER_NODE, {}),
-        strategic=statuses.get(STRATEGIC_NODE, {}), sim=statuses.get(SIM_NODE, {}),
+        strategic=statuses.get(STRATEGIC_NODE, {}), sim=statuses.get(spec.vehicle_node, {}),
         outcome=outcome, error=error, times=_times(mission, startup_s, started),
         speed_factor=args.speed_factor,
     )
-    print("\n".join(summary_lines(report)))
+    report["vehicle"] = vehicle_report(args.mavlink, statuses.get(spec.vehicle_node, {}))
+    print("\n".join([*summary_lines(report), vehicle_line(report["vehicle"])]))
     if args.json:
         write_json(args.json, report)
     if args.png:

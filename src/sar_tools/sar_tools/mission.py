@@ -28,12 +28,22 @@ from sar_core.grid import Cell
 from sar_core.scenario import Scenario
 from sar_core.world import World
 
-from sar_tools.mission_client import FINAL_STATES, REFUSED_STATE, MissionClient, spin_until
+from sar_tools.mission_client import FINAL_STATES, REFUSED_STATE, MissionClient, MissionError, spin_until
 from sar_tools.mission_runner import MISSION_NODES, NodeGroup, NodeLaunch, ros_arguments
 
 SIM_NODE, STRATEGIC_NODE, COVERAGE_NODE, ARBITER_NODE = (exe for _, exe in MISSION_NODES)
 # The nodes whose status must say "idle" before a goal is sent.
 AGENT_NODES = (STRATEGIC_NODE, COVERAGE_NODE, ARBITER_NODE)
+
+
+@dataclass(frozen=True)
+class VehicleCheck:
+    """What the vehicle node must report: ``ready_state`` before the goal is sent, and any of
+    ``failed_states`` ends the mission with the node's ``last_error`` (the MAVLink bridge)."""
+
+    node: str
+    ready_state: str
+    failed_states: frozenset[str]
 
 
 @dataclass(frozen=True)
@@ -49,10 +59,17 @@ class MissionSpec:
     namespace: str = ""
     common: Mapping[str, Any] = field(default_factory=lambda: {"use_sim_time": True})
     parameters: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    # The node executables (uav_sim first; sar_tools.mission_mavlink puts mavlink_bridge there).
+    nodes: tuple[tuple[str, str], ...] = MISSION_NODES
+    vehicle_check: VehicleCheck | None = None
+
+    @property
+    def vehicle_node(self) -> str:
+        return self.nodes[0][1]
 
     def launches(self) -> list[NodeLaunch]:
         launches = []
-        for package, executable in MISSION_NODES:
+        for package, executable in self.nodes:
             overrides = {**self.common, **self.parameters.get(executable, {})}
             args = ros_arguments(self.scenario.path, self.namespace, overrides)
             launches.append(NodeLaunch(package, executable, args))
@@ -90,10 +107,22 @@ class Mission:
     def start(self, context: Context) -> None:
         """Start the node processes, then this mission's client node in ``context``."""
         self.group.start()
-        self.client = MissionClient(self.spec.namespace, [exe for _, exe in MISSION_NODES], context=context)
+        self.client = MissionClient(self.spec.namespace, [exe for _, exe in self.spec.nodes], context=context)
 
     def ready(self) -> bool:
-        return self.client is not None and self.client.ready(AGENT_NODES)
+        if self.client is None or not self.client.ready(AGENT_NODES):
+            return False
+        check = self.spec.vehicle_check
+        return check is None or self._vehicle_state(check) == check.ready_state
+
+    def _vehicle_state(self, check: VehicleCheck) -> str:
+        """The vehicle node's state; raises MissionError when it reports a failure."""
+        assert self.client is not None
+        state = self.client.state_of(check.node)
+        if state in check.failed_states:
+            error = self.client.statuses.get(check.node, {}).get("last_error", "")
+            raise MissionError(f"{check.node} {state}: {error}")
+        return state
 
     def send_goal(self) -> None:
         assert self.client is not None
@@ -112,6 +141,8 @@ class Mission:
         return ""
 
     def done(self) -> bool:
+        if self.ended_at is None and self.client is not None and self.spec.vehicle_check is not None:
+            self._vehicle_state(self.spec.vehicle_check)
         if self.ended_at is None and self.outcome():
             self.ended_at = time.monotonic()
         return self.ended_at is not None
