@@ -93,8 +93,16 @@ def _range_suffix(meta: Mapping[str, Any]) -> str:
     return ""
 
 
+def _is_finite(value: int | float) -> bool:
+    # math.isfinite converts an int to float: one beyond the float range raises OverflowError.
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
+
+
 def _check_number(name: str, value: Any, meta: Mapping[str, Any], shown: Any) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not _is_finite(value):
         raise ConfigError(name, shown, accepted_text(meta))
     lo, hi = meta.get("min_value"), meta.get("max_value")
     if lo is not None and (value < lo or (meta.get("min_exclusive") and value == lo)):
@@ -166,7 +174,8 @@ def from_flat(cls: type[T], flat: Mapping[str, Any], prefix: str) -> T:
             raise ConfigError(key, value, "one of " + ", ".join(prefix + n for n in names))
         default = names[name].default
         if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
+            # An int beyond the float range stays an int, and the field check refuses it.
+            value = float(value) if _is_finite(value) else value
         kwargs[name] = list(value) if isinstance(value, tuple) else value
     return cls(**kwargs)
 
