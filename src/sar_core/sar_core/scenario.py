@@ -33,6 +33,7 @@ CONFIG_DIR_ENV = "SAR_UAV_CONFIG_DIR"
 SHARE_PACKAGE = "sar_tools"
 PARAMS_KEY = "ros__parameters"
 SUFFIX = ".yaml"
+INT64_MIN, INT64_MAX = -(2**63), 2**63 - 1
 
 
 @dataclass(frozen=True)
@@ -129,10 +130,21 @@ def parse_parameters(text: str, source: str) -> dict[str, Any]:
     flat: dict[str, Any] = {}
     for section in sections:
         for key, value in flatten(section).items():
+            _check_parameter_value(key, value)
             if key in flat and flat[key] != value:
                 raise ConfigError(key, value, f"one value per scenario (also given {flat[key]!r})")
             flat[key] = value
     return flat
+
+
+def _check_parameter_value(key: str, value: Any) -> None:
+    """Refuse what no ROS parameter can hold: nested lists, integers beyond 64 bits."""
+    items = value if isinstance(value, list) else [value]
+    for item in items:
+        if isinstance(item, (list, Mapping)):
+            raise ConfigError(key, value, "a value or a list of values (a ROS parameter cannot nest them)")
+        if isinstance(item, int) and not isinstance(item, bool) and not INT64_MIN <= item <= INT64_MAX:
+            raise ConfigError(key, value, "integers within the 64-bit range of a ROS parameter")
 
 
 def _collect_parameter_sections(node: Mapping[str, Any], out: list[Mapping[str, Any]]) -> None:
@@ -145,13 +157,23 @@ def _collect_parameter_sections(node: Mapping[str, Any], out: list[Mapping[str, 
             _collect_parameter_sections(value, out)
 
 
-def flatten(mapping: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Nested mappings to dotted keys: ``{"world": {"seed": 1}}`` -> ``{"world.seed": 1}``."""
+def flatten(
+    mapping: Mapping[str, Any], prefix: str = "", _enclosing: tuple[int, ...] = ()
+) -> dict[str, Any]:
+    """Nested mappings to dotted keys: ``{"world": {"seed": 1}}`` -> ``{"world.seed": 1}``.
+
+    A mapping that contains itself (a recursive YAML alias, ``&a {x: *a}``) is refused.
+    """
+    enclosing = (*_enclosing, id(mapping))
     flat: dict[str, Any] = {}
     for key, value in mapping.items():
         name = f"{prefix}{key}"
         if isinstance(value, Mapping):
-            flat.update(flatten(value, name + "."))
+            if id(value) in enclosing:
+                raise ConfigError(
+                    name, "<recursive alias>", "a tree of mappings (no alias of an enclosing one)"
+                )
+            flat.update(flatten(value, name + ".", enclosing))
         else:
             flat[name] = value
     return flat
@@ -168,7 +190,10 @@ def load_scenario(name_or_path: str | os.PathLike[str]) -> Scenario:
     dem_path = flat.get("world.dem_path")
     if isinstance(dem_path, str) and dem_path and not Path(dem_path).is_absolute():
         # resolve(): through a symlinked install, to the directory the file really lives in.
-        flat["world.dem_path"] = str((path.resolve().parent / dem_path).resolve())
+        try:
+            flat["world.dem_path"] = str((path.resolve().parent / dem_path).resolve())
+        except (OSError, ValueError) as error:  # a NUL byte, a name too long...
+            raise ConfigError("world.dem_path", dem_path, f"a file path ({_one_line(error)})") from error
     return Scenario(name=path.stem, path=path, flat=flat, world=from_flat(WorldConfig, flat, "world."))
 
 
