@@ -34,8 +34,11 @@ build: $(BUILD_STAMP)
 test: build
 	$(IN_WS) python -m pytest tests
 
+# The main job: one mission over real DDS (four node processes), report and figure in out/.
 demo: build
-	$(IN_WS) sar-uav world --scenario 1800mhz-15pct --png demo-world.png
+	mkdir -p out
+	$(IN_WS) sar-uav world --scenario 1800mhz-15pct --png out/world.png
+	$(IN_WS) sar-uav mission --scenario 1800mhz-15pct --json out/mission.json --png out/mission.png
 
 lint: $(DEPS_STAMP)
 	$(VENV)/bin/ruff check src tests scripts
