@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 from sar_core.errors import ConfigError
 from sar_core.scenario import load_scenario
-from sar_tools.mission import MissionSpec
+from sar_tools.mission import AGENT_NODES, Mission, MissionSpec
+from sar_tools.mission_client import MissionError
 from sar_tools.mission_mavlink import (
     BRIDGE_NODE,
     SIMULATED_LINK,
@@ -83,3 +86,41 @@ def test_the_report_says_which_vehicle_and_link_flew() -> None:
     assert simulated_vehicle == {"kind": "simulator", "link_source": SIMULATED_LINK}
     assert vehicle_line(simulated_vehicle) == f"  vehicle        uav_sim; link: {SIMULATED_LINK}"
     assert "no autopilot heard" in vehicle_line(vehicle_report("udpin:127.0.0.1:1", {}))
+
+
+class StubClient:
+    """Stands in for MissionClient: the nodes' last statuses, no DDS."""
+
+    def __init__(self, statuses: dict[str, dict[str, str]]) -> None:
+        self.statuses = statuses
+
+    def state_of(self, node: str) -> str:
+        return self.statuses.get(node, {}).get("state", "")
+
+    def ready(self, nodes: tuple[str, ...]) -> bool:
+        return all(self.state_of(n) == "idle" for n in nodes)
+
+
+def mission_seeing(bridge: dict[str, str], agents: str, tmp_path: Path) -> Mission:
+    mission = Mission(mavlink_spec(simulated(), "udpin:127.0.0.1:14550"), tmp_path)
+    statuses = {n: {"state": agents} for n in AGENT_NODES}
+    mission.client = StubClient({**statuses, BRIDGE_NODE: bridge})  # type: ignore[assignment]
+    return mission
+
+
+def test_the_goal_waits_for_the_bridge_to_be_ready(tmp_path: Path) -> None:
+    assert not mission_seeing({"state": "starting"}, "idle", tmp_path).ready()
+    assert not mission_seeing({"state": "ready"}, "training", tmp_path).ready()
+    assert mission_seeing({"state": "ready"}, "idle", tmp_path).ready()
+
+
+@pytest.mark.parametrize("state", ["failed", "link_lost", "overridden"])
+def test_a_bridge_failure_ends_the_mission_with_its_error(state: str, tmp_path: Path) -> None:
+    bridge = {"state": state, "last_error": "MAV_CMD_COMPONENT_ARM_DISARM refused: MAV_RESULT_DENIED"}
+    waiting = mission_seeing(bridge, "training", tmp_path)  # fails at once, not when the agents are done
+    with pytest.raises(MissionError, match=f"^mavlink_bridge {state}: MAV_CMD_COMPONENT_ARM_DISARM refused"):
+        waiting.ready()
+    flying = mission_seeing(bridge, "flying", tmp_path)
+    flying.goal_sent_at = 0.0
+    with pytest.raises(MissionError, match=f"^mavlink_bridge {state}: "):
+        flying.done()

@@ -110,10 +110,12 @@ class Mission:
         self.client = MissionClient(self.spec.namespace, [exe for _, exe in self.spec.nodes], context=context)
 
     def ready(self) -> bool:
-        if self.client is None or not self.client.ready(AGENT_NODES):
+        if self.client is None:
             return False
         check = self.spec.vehicle_check
-        return check is None or self._vehicle_state(check) == check.ready_state
+        # The vehicle is asked first, so that its failure ends the wait at once.
+        vehicle_ready = check is None or self._vehicle_state(check) == check.ready_state
+        return self.client.ready(AGENT_NODES) and vehicle_ready
 
     def _vehicle_state(self, check: VehicleCheck) -> str:
         """The vehicle node's state; raises MissionError when it reports a failure."""
