@@ -32,6 +32,8 @@ SCENARIO = "900mhz-5pct"
 START_TIMEOUT_S = 20.0
 TIMEOUT_S = 15.0
 CLIMB_RATE_MPS = 10.0  # a quick take-off keeps the tests short
+# Frequent status and the shortest pre-OFFBOARD stream PX4 accepts keep the waits short.
+FAST_BRIDGE = {"mavlink.status_rate_hz": 5.0, "mavlink.offboard_prestream_s": 1.1}
 WORLD = build_world(load_scenario(SCENARIO).world)
 GEOMETRY = mission_geometry(WORLD, MavlinkConfig())
 
@@ -61,7 +63,7 @@ class BridgeRun:
             "mavlink_bridge",
             scenario=SCENARIO,
             namespace=NS,
-            parameters={"mavlink.connection": f"udpin:127.0.0.1:{port}", **parameters},
+            parameters={"mavlink.connection": f"udpin:127.0.0.1:{port}", **FAST_BRIDGE, **parameters},
         )
         self.setpoints = probe.publisher(
             PoseStamped, f"{NS}/setpoint", COMMAND_QOS, timeout_s=START_TIMEOUT_S
@@ -150,9 +152,27 @@ def test_a_setpoint_moves_the_vehicle_pose_comes_back_in_map_and_ctrl_c_leaves_i
     assert "bridge stopped (stopped)" in bridge_run.node.output()
 
 
-@run_with({"autopilot": "ardupilot", "radio_status_rate_hz": 4.0, "radio_rssi": 180, "radio_noise": 60})
-def test_radio_status_is_the_link_and_bad_setpoints_are_refused(bridge_run: BridgeRun) -> None:
-    bridge_run.wait_state("ready", START_TIMEOUT_S)
+@run_with(
+    {
+        "autopilot": "ardupilot",
+        "reject_arming": True,
+        "radio_status_rate_hz": 4.0,
+        "radio_rssi": 180,
+        "radio_noise": 60,
+    },
+)
+def test_refused_arming_is_a_clear_error_and_safe_radio_status_is_the_link_bad_setpoints_refused(
+    bridge_run: BridgeRun,
+) -> None:
+    status = bridge_run.wait_state("failed", START_TIMEOUT_S)
+    assert status["last_error"] == "MAV_CMD_COMPONENT_ARM_DISARM refused: MAV_RESULT_DENIED"
+    assert bridge_run.statuses[-1].status[0].level == DiagnosticStatus.ERROR
+    assert "MAV_CMD_COMPONENT_ARM_DISARM refused: MAV_RESULT_DENIED" in bridge_run.node.output()
+    with bridge_run.server.locked():
+        assert not bridge_run.vehicle().armed
+        assert bridge_run.vehicle().mode == "LOITER"  # not left in GUIDED
+
+    # The autopilot reports RADIO_STATUS: that is the link (SiK units to dB).
     expected_snr_db = (180 - 60) / 1.9
 
     def from_radio_status() -> bool:
@@ -162,7 +182,9 @@ def test_radio_status_is_the_link_and_bad_setpoints_are_refused(bridge_run: Brid
 
     bridge_run.probe.wait_for(from_radio_status, TIMEOUT_S, "a link sample from RADIO_STATUS")
     assert decode_link(bridge_run.links[-1]).rsrp_dbm == pytest.approx(180 / 1.9 - 127.0, abs=1e-4)
-    bridge_run.send_setpoint([5000.0, 0.0, 20.0])  # outside the region: the geofence
+
+    # Setpoints outside the region (the geofence) or in another frame are refused with the reason.
+    bridge_run.send_setpoint([5000.0, 0.0, 20.0])
     bridge_run.send_setpoint([60.0, 60.0, 20.0], frame_id="odom")
     bridge_run.probe.wait_for(
         lambda: bridge_run.status().get("setpoints_refused") == "2", TIMEOUT_S, "2 refusals"
@@ -170,23 +192,12 @@ def test_radio_status_is_the_link_and_bad_setpoints_are_refused(bridge_run: Brid
     status = bridge_run.status()
     assert "header.frame_id: got 'odom'" in status["last_refusal_reason"]
     assert status["link_source"] == "autopilot RADIO_STATUS"
-    assert status["state"] == "ready"
-
-
-@run_with({"autopilot": "ardupilot", "reject_arming": True}, **{"mavlink.link_source": "none"})
-def test_refused_arming_is_a_clear_error_and_the_vehicle_stays_safe(bridge_run: BridgeRun) -> None:
-    status = bridge_run.wait_state("failed", START_TIMEOUT_S)
-    assert status["last_error"] == "MAV_CMD_COMPONENT_ARM_DISARM refused: MAV_RESULT_DENIED"
-    assert "MAV_CMD_COMPONENT_ARM_DISARM refused: MAV_RESULT_DENIED" in bridge_run.node.output()
-    with bridge_run.server.locked():
-        assert not bridge_run.vehicle().armed
-        assert bridge_run.vehicle().mode == "LOITER"
 
 
 @run_with(
-    # 4 Hz heartbeats: 10 % loss cannot plausibly drop the 8 in a row that 2 s of silence needs.
-    {"autopilot": "px4", "drop_rate": 0.1, "garbage_rate_hz": 5.0, "seed": 4, "heartbeat_rate_hz": 4.0},
-    **{"mavlink.heartbeat_lost_s": 2.0, "mavlink.link_source": "none"},
+    # 10 Hz heartbeats: 10 % loss cannot plausibly drop the 10 in a row that 1 s of silence needs.
+    {"autopilot": "px4", "drop_rate": 0.1, "garbage_rate_hz": 5.0, "seed": 4, "heartbeat_rate_hz": 10.0},
+    **{"mavlink.heartbeat_lost_s": 1.0, "mavlink.link_source": "none"},
 )
 def test_packet_loss_and_garbage_do_not_stop_the_flight_a_lost_heartbeat_does(bridge_run: BridgeRun) -> None:
     bridge_run.wait_state("ready", START_TIMEOUT_S)

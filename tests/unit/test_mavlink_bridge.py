@@ -61,8 +61,12 @@ def test_bridge_flies_the_emulator_and_reports_pose_in_map(autopilot: str, trans
         vehicle_side, bridge_side = f"tcpin:127.0.0.1:{port}", f"tcp:127.0.0.1:{port}"
     geometry = MissionGeometry(origin_enu_m=(100.0, 200.0, 10.0), takeoff_altitude_m=5.0)
     events = Events()
-    with EmulatorServer(EmulatorConfig(autopilot=autopilot, connection=vehicle_side)) as server:
-        bridge = MavlinkBridge(MavlinkConfig(connection=bridge_side), geometry, events).start()
+    emulator = EmulatorConfig(
+        autopilot=autopilot, connection=vehicle_side, climb_rate_mps=20.0, max_speed_mps=30.0
+    )
+    config = MavlinkConfig(connection=bridge_side, offboard_prestream_s=1.1)
+    with EmulatorServer(emulator) as server:
+        bridge = MavlinkBridge(config, geometry, events).start()
         try:
             wait_for(lambda: bridge.state is BridgeState.READY, "take-off")
             ready = events.poses()[-1]
