@@ -6,6 +6,11 @@ all with the same sim-time stamp, and ``status`` periodically and on every event
 the last accepted ``setpoint``; ``reset`` (std_srvs/Trigger) puts the UAV back at take-off.
 The ``sim.*`` parameters, including the channel change, can be changed at run time.
 
+A setpoint is refused (a logged warning, counted in ``status``) when it is not in ``map``, not
+finite or outside the region, after a crash, or when it is stamped older than the last
+accepted one (stale: a reordered or replayed command); the same setpoint again (same stamp
+and position) is counted as ``setpoints_duplicate`` and has no effect.
+
 The tick timer runs on the steady wall clock, never on ROS time: this node is the source of
 sim time, so it must not wait on its own ``/clock`` even when started with ``use_sim_time``.
 """
@@ -22,6 +27,7 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
+from sar_core.errors import ConfigError
 from sar_core.radio_map import RadioConfig, compute_radio_map, measure
 from sar_core.world import WorldConfig, build_world
 from sar_ros.encoding import (
@@ -32,6 +38,7 @@ from sar_ros.encoding import (
     ns_to_stamp,
     pose_refusal_reason,
     position_of,
+    stamp_to_ns,
 )
 from sar_ros.node_main import run_node
 from sar_ros.parameters import ConfigParameters, ConfigSection
@@ -66,7 +73,11 @@ class UavSimNode(Node):
         self.rng = np.random.default_rng(config.seed)
         self.setpoints_accepted = 0
         self.setpoints_refused = 0
+        self.setpoints_duplicate = 0
         self.last_refusal = ""
+        # (stamp ns, position) of the last accepted setpoint: an older stamp is stale (refused),
+        # the same setpoint again is a duplicate (counted, no effect). Cleared by reset.
+        self._last_setpoint: tuple[int, tuple[float, ...]] | None = None
         self._wall_mark = (time.monotonic(), 0)
 
         self.clock_pub = self.create_publisher(ClockMsg, topics.CLOCK, CLOCK_QOS)
@@ -110,19 +121,32 @@ class UavSimNode(Node):
 
     def _on_setpoint(self, msg: PoseStamped) -> None:
         reason = pose_refusal_reason(msg, self.sim.world.grid)
+        stamp_ns = stamp_to_ns(msg.header.stamp)
         if reason is None and self.sim.state is UavState.CRASHED:
             reason = f"the UAV crashed in cell {self.sim.crash_cell}; call the reset service first"
+        if reason is None and self._last_setpoint is not None and stamp_ns < self._last_setpoint[0]:
+            last_s = self._last_setpoint[0] / 1e9
+            reason = str(ConfigError(
+                "header.stamp", stamp_ns / 1e9, f"not older than the last accepted setpoint ({last_s:.9g} s)"
+            ))
         if reason is not None:
             self.setpoints_refused += 1
             self.last_refusal = reason
             self.get_logger().warning(f"setpoint refused: {reason}")
             self._publish_status()
             return
+        setpoint = (stamp_ns, tuple(position_of(msg).tolist()))
+        if setpoint == self._last_setpoint:
+            self.setpoints_duplicate += 1
+            self._publish_status()
+            return
+        self._last_setpoint = setpoint
         self.setpoints_accepted += 1
         self.sim.set_setpoint(position_of(msg))
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self.sim.reset()
+        self._last_setpoint = None
         self.get_logger().info(f"reset: back at take-off cell {self.sim.world.takeoff_cell}")
         self._publish_status()
         response.success = True
@@ -168,6 +192,7 @@ class UavSimNode(Node):
             "distance_flown_m": round(sim.distance_flown_m, 3),
             "setpoints_accepted": self.setpoints_accepted,
             "setpoints_refused": self.setpoints_refused,
+            "setpoints_duplicate": self.setpoints_duplicate,
             "last_refusal_reason": self.last_refusal,
             "channel_change": change.active,
             "bs_power_drop_db": change.bs_power_drop_db,
