@@ -100,6 +100,25 @@ def test_no_autopilot_on_the_port_fails_at_the_deadline() -> None:
     assert errors == [f"no autopilot heartbeat within 0.5 s on {config.connection}"]
 
 
+def test_a_failing_connection_is_reported_and_ends_the_bridge() -> None:
+    events = Events()
+    config = MavlinkConfig(connection=f"udpin:127.0.0.1:{free_port()}")
+    bridge = MavlinkBridge(config, MissionGeometry((0.0, 0.0, 0.0), 5.0), events)
+
+    def unplugged(**_: Any) -> None:
+        raise OSError(5, "Input/output error")
+
+    bridge._connection.recv_match = unplugged  # a serial port pulled out
+    bridge.start()
+    try:
+        wait_for(lambda: bridge.state is BridgeState.FAILED, "connection failure", 5.0)
+    finally:
+        bridge.stop(timeout_s=1.0)
+    expected = f"MAVLink connection {config.connection} failed: [Errno 5] Input/output error"
+    assert bridge.status_values()["last_error"] == expected == bridge.status_values()["io_error"]
+    assert [e.text for e in events.items if isinstance(e, LogEvent)] == [expected]
+
+
 # --- mission geometry ----------------------------------------------------------------------
 
 

@@ -26,15 +26,7 @@ from sar_core.errors import ConfigError
 
 from sar_sim.frames import enu_to_ned, ned_to_enu
 from sar_sim.mavlink_config import MavlinkConfig, load_signing_key
-from sar_sim.mavlink_protocol import (
-    BridgeState,
-    Event,
-    FlightProtocol,
-    LogEvent,
-    LogLevel,
-    PositionEvent,
-    mavlink,
-)
+from sar_sim.mavlink_protocol import BridgeState, Event, FlightProtocol, PositionEvent, mavlink
 
 Vector3 = npt.NDArray[np.float64]
 _LOG = logging.getLogger(__name__)
@@ -189,7 +181,11 @@ class MavlinkBridge:
                 # A serial port unplugged or a socket gone: nothing more can be sent, and the
                 # autopilot's own link-loss failsafe takes over.
                 self.io_error = f"MAVLink connection {self.config.connection} failed: {error}"
-                self._emit(LogEvent(LogLevel.ERROR, self.io_error))
+                with self._lock:
+                    self._protocol.abort(self.io_error, self._clock())
+                    events = self._protocol.take_events()
+                for event in events:
+                    self._emit(event)
                 return
             for event in events:
                 try:

@@ -477,6 +477,15 @@ class FlightProtocol:
             return
         self._run(self._exit(BridgeState.STOPPED, "stop requested"))
 
+    def abort(self, reason: str, now_s: float) -> None:
+        """The link is gone for good (the connection failed): nothing more can be sent."""
+        self._now = now_s
+        self._abort_sequence()
+        self._stream_ned = None
+        self.last_error = reason
+        self._log(LogEvent(LogLevel.ERROR, reason))
+        self._set_state(BridgeState.FAILED, "connection failed")
+
     @property
     def finished(self) -> bool:
         """True once nothing more will be sent but the companion heartbeat."""
