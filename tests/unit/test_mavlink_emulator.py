@@ -15,7 +15,7 @@ from sar_sim.autopilot_emulator import (
     build_parser,
     config_from_args,
 )
-from sar_sim.mavlink_protocol import TYPE_MASK_POSITION_ONLY, mavlink
+from sar_sim.mavlink_messages import TYPE_MASK_POSITION_ONLY, mavlink
 
 COMPANION = (1, 191)
 

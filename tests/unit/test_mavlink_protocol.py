@@ -16,24 +16,26 @@ import pytest
 from sar_core.errors import ConfigError
 from sar_sim.autopilot_emulator import EmulatedAutopilot, EmulatorConfig, WireLink
 from sar_sim.mavlink_config import MavlinkConfig
-from sar_sim.mavlink_protocol import (
+from sar_sim.mavlink_messages import (
     FLIGHT_MODES,
     TYPE_MASK_POSITION_ONLY,
     Autopilot,
-    BridgeState,
-    FlightProtocol,
-    LinkEvent,
-    LogEvent,
-    LogLevel,
     ModeRole,
-    PositionEvent,
-    StateEvent,
     enum_name,
     mavlink,
     message_id,
     mode_name,
     parse_heartbeat,
     px4_custom_mode,
+)
+from sar_sim.mavlink_protocol import (
+    BridgeState,
+    FlightProtocol,
+    LinkEvent,
+    LogEvent,
+    LogLevel,
+    PositionEvent,
+    StateEvent,
 )
 
 DT_S = 0.01

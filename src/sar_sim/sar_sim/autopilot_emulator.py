@@ -56,7 +56,7 @@ from sar_core.errors import ConfigError
 from sar_core.params import check_fields, field_specs, from_flat, spec
 
 from sar_sim.mavlink_config import check_connection, load_signing_key
-from sar_sim.mavlink_protocol import TYPE_MASK_POSITION_IGNORED, enum_name, mavlink, message_id
+from sar_sim.mavlink_messages import TYPE_MASK_POSITION_IGNORED, enum_name, mavlink, message_id
 
 PREFIX = "emulator."
 EARTH_RADIUS_M = 6_378_137.0

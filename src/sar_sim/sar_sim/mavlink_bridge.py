@@ -26,7 +26,8 @@ from sar_core.errors import ConfigError
 
 from sar_sim.frames import enu_to_ned, ned_to_enu
 from sar_sim.mavlink_config import MavlinkConfig, load_signing_key
-from sar_sim.mavlink_protocol import BridgeState, Event, FlightProtocol, PositionEvent, mavlink
+from sar_sim.mavlink_messages import mavlink
+from sar_sim.mavlink_protocol import BridgeState, Event, FlightProtocol, PositionEvent
 
 Vector3 = npt.NDArray[np.float64]
 _LOG = logging.getLogger(__name__)
