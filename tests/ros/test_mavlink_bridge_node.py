@@ -197,7 +197,8 @@ def test_refused_arming_is_a_clear_error_and_safe_radio_status_is_the_link_bad_s
 @run_with(
     # 10 Hz heartbeats: 10 % loss cannot plausibly drop the 10 in a row that 1 s of silence needs.
     {"autopilot": "px4", "drop_rate": 0.1, "garbage_rate_hz": 5.0, "seed": 4, "heartbeat_rate_hz": 10.0},
-    **{"mavlink.heartbeat_lost_s": 1.0, "mavlink.link_source": "none"},
+    # Quick retries: a dropped command or ACK costs 0.3 s, not 1 s.
+    **{"mavlink.heartbeat_lost_s": 1.0, "mavlink.link_source": "none", "mavlink.command_retry_s": 0.3},
 )
 def test_packet_loss_and_garbage_do_not_stop_the_flight_a_lost_heartbeat_does(bridge_run: BridgeRun) -> None:
     bridge_run.wait_state("ready", START_TIMEOUT_S)
