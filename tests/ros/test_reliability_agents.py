@@ -185,8 +185,8 @@ def _agent_processes(log_dir: Path) -> tuple[NodeProcess, NodeProcess]:
     )
 
 
-@pytest.fixture(scope="module")
-def graph(ros_context: None, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Graph]:
+def run_graph(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Graph]:
+    """Start the three nodes and the probe; stop them when the generator is closed."""
     log_dir = tmp_path_factory.mktemp("reliability_agents")
     agents = _agent_processes(log_dir)
     arbiter = start_node("sar_arbiter", "arbiter", log_dir, scenario=SCENARIO,
@@ -198,6 +198,11 @@ def graph(ros_context: None, tmp_path_factory: pytest.TempPathFactory) -> Iterat
         probe.close()
         for process in (*agents, arbiter):
             process.stop()
+
+
+@pytest.fixture(scope="module")
+def graph(ros_context: None, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Graph]:
+    yield from run_graph(tmp_path_factory)
 
 
 # --- goals ------------------------------------------------------------------------------------
