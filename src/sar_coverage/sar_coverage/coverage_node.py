@@ -139,7 +139,6 @@ class CoverageNode(Node):
             self._state = "idle"
         self._ready.set()
         self._publish_version()
-        self._publish_status()
         self.get_logger().info(f"coverage table ready ({self._table_source}, {self._train_time_s:.2f} s)")
         while not self._stop.is_set():
             self._work.wait(self.params.get(OnlineConfig).refresh_period_s)
@@ -180,6 +179,7 @@ class CoverageNode(Node):
         if version != self._published_version:
             self._published_version = version
             self._version_pub.publish(UInt32(data=version))
+            self._publish_status()
 
     # --- executor callbacks: a few array look-ups each -----------------------------------
 

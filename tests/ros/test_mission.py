@@ -1,0 +1,147 @@
+"""``sar-uav mission`` end to end over real DDS: four node processes, a goal, a report, no leftovers.
+
+Each test runs the real command as a subprocess in its own namespace (the ROS domain is this
+test run's, from tests/conftest.py) and checks, by scanning /proc, that no node process of
+that namespace is left afterwards, also after Ctrl-C, SIGTERM and a node crash.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+from sar_core.reachability import reachable_mask
+from sar_core.reference_paths import shortest_path
+from sar_core.scenario import load_scenario
+from sar_core.world import build_world
+
+SCENARIO = "1800mhz-15pct"
+SPEED_FACTOR = 20.0
+MISSION_TIMEOUT_S = 90.0
+NODE_EXECUTABLES = ("uav_sim", "strategic_agent", "coverage_agent", "arbiter")
+
+
+def node_pids(namespace: str) -> dict[int, str]:
+    """Live processes whose command line remaps to ``namespace`` (the mission's nodes)."""
+    found = {}
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            argv = proc.joinpath("cmdline").read_bytes().split(b"\0")
+            state = proc.joinpath("stat").read_text().split()[2]
+        except OSError:
+            continue
+        if f"__ns:={namespace}".encode() in argv and state != "Z":
+            # argv[0] is the interpreter of the entry-point script, argv[1] the script.
+            found[int(proc.name)] = Path(argv[1].decode()).name
+    return found
+
+
+def wait_until(predicate, timeout_s: float) -> bool:  # noqa: ANN001
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.05)
+    return predicate()
+
+
+def mission_command(namespace: str, *args: str) -> list[str]:
+    return [sys.executable, "-m", "sar_tools.cli", "mission", "--scenario", SCENARIO,
+            "--namespace", namespace, "--speed-factor", str(SPEED_FACTOR), *args]
+
+
+def mid_goal() -> tuple[list[float], tuple[int, int, int], int]:
+    """A reachable goal about a third of the way across, its cell and its A* move count."""
+    world = build_world(load_scenario(SCENARIO).world)
+    cells = np.argwhere(reachable_mask(world))
+    target = np.array([35, 40, 4])
+    cell = tuple(int(v) for v in cells[np.argmin(np.abs(cells - target).sum(axis=1))])
+    moves = len(shortest_path(world.occupied, world.takeoff_cell, cell)) - 1
+    return [float(v) for v in world.grid.cell_center_m(cell)], cell, moves
+
+
+def test_mission_flies_to_the_goal_and_writes_the_report(tmp_path: Path) -> None:
+    namespace = f"/e2e_{os.getpid()}"
+    goal_m, goal_cell, optimum = mid_goal()
+    result = subprocess.run(
+        mission_command(namespace, "--goal", *map(str, goal_m), "--json", str(tmp_path / "r.json"),
+                        "--png", str(tmp_path / "f.png"), "--timeout-s", str(MISSION_TIMEOUT_S)),
+        capture_output=True, text=True, timeout=MISSION_TIMEOUT_S + 60,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["outcome"] == "arrived" and report["arrived"] is True and report["crashes"] == 0
+    assert report["goal_cell"] == list(goal_cell) and report["flown"][-1]["cell"] == list(goal_cell)
+    assert report["steps"] >= optimum and report["optimal_path_length_m"] == optimum * 10.0
+    assert report["measured_steps"] >= report["steps"] // 2
+    assert all(s["source"] for s in report["flown"])
+    assert report["flight_time_sim_s"] >= report["steps"] * 10.0 / 15.0   # never faster than 15 m/s
+    assert (tmp_path / "f.png").read_bytes()[:4] == b"\x89PNG"
+    for line in ("arrived        yes", "crashes        0", "outage steps", "A* optimum", "flight time"):
+        assert line in result.stdout
+    assert node_pids(namespace) == {}
+
+
+@pytest.fixture
+def mission(tmp_path: Path) -> Iterator[Callable[[str], subprocess.Popen[str]]]:
+    """``mission(namespace)``: a mission to the default (far) goal, returned once its goal has been
+    accepted. Whatever the test does, the runner and its nodes are gone at teardown."""
+    started: list[tuple[subprocess.Popen[str], str]] = []
+
+    def _start(namespace: str) -> subprocess.Popen[str]:
+        log_dir = tmp_path / "logs"
+        proc = subprocess.Popen(
+            mission_command(namespace, "--log-dir", str(log_dir), "--timeout-s", str(MISSION_TIMEOUT_S)),
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        )
+        started.append((proc, namespace))
+        arbiter_log = log_dir / "arbiter.log"
+        if not wait_until(lambda: arbiter_log.exists() and "goal accepted" in arbiter_log.read_text(), 60.0):
+            proc.kill()
+            pytest.fail("the mission never got its goal accepted:\n" + proc.communicate()[0])
+        assert sorted(node_pids(namespace).values()) == sorted(NODE_EXECUTABLES)
+        return proc
+
+    yield _start
+    for proc, namespace in started:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        for pid in node_pids(namespace):
+            os.kill(pid, signal.SIGKILL)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_ctrl_c_or_sigterm_stops_every_node(
+    mission: Callable[[str], subprocess.Popen[str]], sig: signal.Signals
+) -> None:
+    namespace = f"/stop_{sig.name.lower()}_{os.getpid()}"
+    proc = mission(namespace)
+    proc.send_signal(sig)
+    output = proc.communicate(timeout=30)[0]
+    assert proc.returncode == 130, output
+    assert "INTERRUPTED" in output and "interrupted" in output
+    assert node_pids(namespace) == {}
+
+
+def test_a_node_crash_ends_the_mission_and_stops_the_other_nodes(
+    mission: Callable[[str], subprocess.Popen[str]],
+) -> None:
+    namespace = f"/crash_{os.getpid()}"
+    proc = mission(namespace)
+    victim = next(pid for pid, name in node_pids(namespace).items() if name == "coverage_agent")
+    os.kill(victim, signal.SIGKILL)
+    output = proc.communicate(timeout=30)[0]
+    assert proc.returncode == 1, output
+    assert "NODE_CRASHED" in output and "coverage_agent exited with code -9" in output
+    assert node_pids(namespace) == {}
