@@ -14,6 +14,9 @@ a warm-up), the plain-Python figures on a prefix of the same episodes, and the r
   * plain Python / lists: the same loop on stdlib lists and an ``array('f')``, the fastest
     plain-Python form found (defined below), as a stronger baseline.
 Both plain-Python runs are checked to leave the same Q-table as the engine.
+
+Times are CPU time of this process (``time.process_time``): updates per second of one core,
+which other processes competing for the cores inflate far less than wall time.
 """
 
 from __future__ import annotations
@@ -90,22 +93,22 @@ def bench(label: str, agent: StrategicAgent, goal, q0, starts, config: QLearning
     best = 0.0
     for _ in range(repeats):
         q = q0.copy()
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         stats = run_episodes(q, *args, starts, goals, config.arrival_reward, config)
-        best = max(best, stats.updates / (time.perf_counter() - t0))
+        best = max(best, stats.updates / (time.process_time() - t0))
     n = _prefix(stats, PLAIN_UPDATES)
     q_fast = q0.copy()
     fast = run_episodes(q_fast, *args, starts[:n], goals[:n], config.arrival_reward, config)
     q_np = q0.copy()
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     plain = plain_python_run_episodes(q_np, *args, starts[:n], goals[:n], config.arrival_reward, config)
-    numpy_rate = plain.updates / (time.perf_counter() - t0)
+    numpy_rate = plain.updates / (time.process_time() - t0)
     tables = to_lists(q0, *args)  # conversion not timed: only the loop is
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     lists_updates = lists_run_episodes(
         *tables, q0.shape[1], starts[:n], goals[:n], config.arrival_reward, config
     )
-    lists_rate = lists_updates / (time.perf_counter() - t0)
+    lists_rate = lists_updates / (time.process_time() - t0)
     q_lists = np.frombuffer(tables[0], dtype=np.float32).reshape(q0.shape)
     same = np.array_equal(q_fast, q_np) and np.array_equal(q_fast, q_lists) and fast.updates == plain.updates
     print(
