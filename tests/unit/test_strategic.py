@@ -153,6 +153,8 @@ def test_config_prefix_defaults_and_paper_preset() -> None:
         StrategicConfig(q_init="ones")
     with pytest.raises(ConfigError, match=r"^strategic\.connectivity: got 8"):
         StrategicConfig(connectivity=8)
+    with pytest.raises(ConfigError, match=r"^strategic\.rollout_max_steps: got 10\.5"):
+        StrategicConfig(rollout_max_steps=10.5)
     with pytest.raises(ConfigError, match=r"^strategic\.alpha: got"):
         from_flat(StrategicConfig, {"strategic.alpha": 2.0}, "strategic.")
 

@@ -105,7 +105,9 @@ class StrategicConfig(QLearningConfig):
         min_value=0.0, max_value=1.0,
     )
     q_init: str = spec(
-        "heuristic", "Initial Q: 'heuristic' (obstacle-free shortest-path return) or 'zeros' (paper)",
+        "heuristic",
+        "Initial Q: 'heuristic' (crash moves at the crash penalty, others at their obstacle-free value) "
+        "or 'zeros' (paper)",
         choices=Q_INITS,
     )
     connectivity: int = spec(
@@ -117,6 +119,10 @@ class StrategicConfig(QLearningConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        for name in ("connectivity", "rollout_max_steps"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+                raise ConfigError(self.PREFIX + name, value, "a whole number")
         check_connectivity(self.connectivity, self.PREFIX + "connectivity")
 
     @classmethod
