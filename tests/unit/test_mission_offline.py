@@ -21,7 +21,7 @@ from sar_core.reachability import reachable_mask
 from sar_core.reference_paths import shortest_path
 from sar_core.scenario import load_scenario
 from sar_core.world import build_world
-from sar_coverage.coverage_agent import CoverageAgent
+from sar_coverage.coverage_agent import CoverageAgent, CoverageConfig
 from sar_planner.goal_planner import PlanFlights, plan_arrives, train_plan
 from sar_planner.strategic_agent import StrategicConfig
 from sar_tools.mission import default_goal_cell
@@ -38,7 +38,7 @@ class Flight:
     detour_steps: int
 
 
-def fly_offline(name: str, mode: str = "safe") -> tuple[Flight, int, int]:
+def fly_offline(name: str, mode: str = "safe", goal_table: bool = True) -> tuple[Flight, int, int]:
     """The default mission of scenario ``name``; also returns A* moves and strategic-alone outage."""
     scenario = load_scenario(name)
     world = build_world(scenario.world)
@@ -46,8 +46,9 @@ def fly_offline(name: str, mode: str = "safe") -> tuple[Flight, int, int]:
     radio_map = compute_radio_map(world, radio)
     goal = default_goal_cell(world, reachable_mask(world))
     config = StrategicConfig()
-    coverage = CoverageAgent.from_world(world, radio_map)
+    coverage = CoverageAgent.from_world(world, radio_map, CoverageConfig(goal_conditioned=goal_table))
     coverage.train()
+    coverage.set_goal(goal)
     flights = PlanFlights(world, config)
     plan = train_plan(world, config, goal)
     alone = flights.flight(plan, world.takeoff_cell)
@@ -91,11 +92,16 @@ def test_safe_mode_default_mission_arrives_within_the_detour_budget(name: str) -
     assert optimum <= moves <= optimum + budget + math.ceil(0.05 * optimum) + 2 * flight.replans
 
 
-def test_paper_mode_as_printed_does_not_arrive_on_the_default_mission() -> None:
+@pytest.mark.parametrize(("goal_table", "outcome"), [(True, Outcome.ARRIVED), (False, Outcome.TIMED_OUT)])
+def test_paper_mode_arrives_only_with_a_coverage_agent_that_knows_the_goal(
+    goal_table: bool, outcome: Outcome
+) -> None:
     # Algorithm 3 compares Q-values of two tables with different reward scales: the strategic
-    # Q-values (about 100) always exceed the coverage ones (about 10), so "Q1 > Q2" hands every
-    # disagreement to the coverage agent, which does not know the goal. The guard still keeps
-    # the flight out of obstacles; the step cap ends it.
-    flight, _, _ = fly_offline("900mhz-5pct", mode="paper")
-    assert flight.outcome is Outcome.TIMED_OUT
-    assert len(flight.cells) == MissionConfig().max_steps     # one cell per decided move
+    # Q-values (about +100) exceed the coverage ones (goal table: minus the cost to go; band
+    # table: about +-10), so "Q1 > Q2" hands every disagreement to the coverage agent. With the
+    # goal table that agent flies to the goal; with the paper's band table it does not know the
+    # goal, and the step cap ends the flight. The guard keeps both out of obstacles.
+    flight, _, _ = fly_offline("900mhz-5pct", mode="paper", goal_table=goal_table)
+    assert flight.outcome is outcome
+    if outcome is Outcome.TIMED_OUT:
+        assert len(flight.cells) == MissionConfig().max_steps     # one cell per decided move

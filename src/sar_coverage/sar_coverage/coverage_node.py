@@ -1,11 +1,15 @@
 """The ``coverage_agent`` node: the Real-time Adaptive Agent of the scenario's band, retrained online.
 
-Subscribes ``pose`` and ``link``; publishes ``coverage/proposal``, ``coverage/policy_version``
-and ``status`` (docs/nodes.md has the table with types, QoS and rates).
+Subscribes ``goal``, ``pose`` and ``link``; publishes ``coverage/proposal``,
+``coverage/policy_version`` and ``status`` (docs/nodes.md has the table with types, QoS and rates).
 
 * At start the band's table is trained (or loaded from the Q-table store when
   ``store.directory`` is set) on a worker thread; ``status`` says ``training`` until it is
   ready, then ``idle``. Proposals start once the table is ready.
+* A valid goal (the strategic agent's check; invalid ones are left to it to refuse) makes the
+  worker train the goal table (``CoverageAgent.set_goal``, from the UAV's current cell, on the
+  current radio-map estimate; with ``coverage.goal_conditioned`` false it only checks the goal).
+  No proposal goes out meanwhile (``status`` ``training``), then ``ready``.
 * Every ``pose`` gets a proposal for the pose's cell, stamped with the pose's stamp.
 * Every ``link`` sample is paired with the pose of the same stamp and fed to
   ``CoverageAgent.observe`` (radio-map estimate and reward changes; a fraction of a
@@ -31,9 +35,18 @@ from sar_core.grid import Cell
 from sar_core.params import check_fields, spec, to_flat
 from sar_core.qtable_store import QTableStore, StoreError
 from sar_core.radio_map import RadioConfig, compute_radio_map
+from sar_core.reachability import reachable_mask
 from sar_core.world import WorldConfig, build_world, world_hash
+from sar_planner.goal_validation import goal_cell
 from sar_planner.store_config import StoreConfig
-from sar_ros.encoding import decode_link, encode_proposal, encode_status, position_of, stamp_to_ns
+from sar_ros.encoding import (
+    decode_link,
+    encode_proposal,
+    encode_status,
+    pose_refusal_reason,
+    position_of,
+    stamp_to_ns,
+)
 from sar_ros.node_main import run_node
 from sar_ros.parameters import ConfigParameters, ConfigSection
 from sar_ros.qos import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
@@ -96,8 +109,11 @@ class CoverageNode(Node):
         self.action_names = action_names(self.agent.config.connectivity)
         self._pairer: StampPairer[Cell, float] = StampPairer(self.params.get(OnlineConfig).pairing_window)
 
+        self.reachable = reachable_mask(self.world, self.agent.config.connectivity)
         self._lock = threading.Lock()
         self._ready = threading.Event()
+        self._goal_request: tuple[Cell, Cell | None] | None = None
+        self._last_cell: Cell | None = None
         self._work = threading.Event()
         self._stop = threading.Event()
         self._state = "training"
@@ -112,6 +128,7 @@ class CoverageNode(Node):
         self._proposal_pub = self.create_publisher(JointState, topics.COVERAGE_PROPOSAL, COMMAND_QOS)
         self._version_pub = self.create_publisher(UInt32, topics.POLICY_VERSION, LATCHED_QOS)
         self._status_pub = self.create_publisher(DiagnosticArray, topics.STATUS, LATCHED_QOS)
+        self.create_subscription(PoseStamped, topics.GOAL, self._on_goal, COMMAND_QOS)
         self.create_subscription(PoseStamped, topics.POSE, self._on_pose, SENSOR_QOS)
         self.create_subscription(JointState, topics.LINK, self._on_link, SENSOR_QOS)
         self._publish_status()
@@ -136,14 +153,18 @@ class CoverageNode(Node):
             self._publish_status()
             return
         with self._lock:
-            self._state = "idle"
-        self._ready.set()
+            if self._goal_request is None:       # else the goal table trains first
+                self._state = "idle"
+                self._ready.set()
         self._publish_version()
         self.get_logger().info(f"coverage table ready ({self._table_source}, {self._train_time_s:.2f} s)")
         while not self._stop.is_set():
             self._work.wait(self.params.get(OnlineConfig).refresh_period_s)
             self._work.clear()
-            if self._stop.is_set() or not self.agent.pending:
+            if self._stop.is_set():
+                break
+            self._train_goal_if_asked()
+            if not self.agent.pending:
                 continue
             result = self.agent.refresh()
             with self._lock:
@@ -170,6 +191,27 @@ class CoverageNode(Node):
         self.agent.set_table(np.array(loaded.table, dtype=np.float32))
         self._table_source = loaded.outcome.value
 
+    def _train_goal_if_asked(self) -> None:
+        with self._lock:
+            request, self._goal_request = self._goal_request, None
+        if request is None:
+            return
+        goal, start = request
+        try:
+            training = self.agent.set_goal(goal, start)
+        except ConfigError as error:
+            # The start cell may be cut off from the goal (a crash site): train from take-off.
+            self.get_logger().warning(f"goal table from {start}: {error}; training from take-off")
+            training = self.agent.set_goal(goal)
+        with self._lock:
+            if self._goal_request is None:       # a newer goal would train next
+                self._state = "ready"
+                self._ready.set()
+        seconds = 0.0 if training is None else training.q_learning_s + training.polish_s
+        self.get_logger().info(f"goal table for {list(goal)} ready ({seconds:.2f} s)")
+        self._publish_version()
+        self._publish_status()
+
     def _train_table(self) -> np.ndarray:
         self.agent.train()
         return self.agent.q_table
@@ -191,11 +233,28 @@ class CoverageNode(Node):
         cell = grid.cell_of(position)
         return None if self.world.occupied[cell] else cell
 
-    def _on_pose(self, msg: PoseStamped) -> None:
-        if not self._ready.is_set():
+    def _on_goal(self, msg: PoseStamped) -> None:
+        if pose_refusal_reason(msg, self.world.grid) is not None:
             return
+        try:
+            goal = goal_cell(self.world, self.reachable, position_of(msg))
+        except ConfigError:
+            return
+        with self._lock:
+            if self._state == "failed":
+                return
+            self._goal_request = (goal, self._last_cell)
+            self._state = "training"
+            self._ready.clear()
+        self._publish_status()
+        self._work.set()
+
+    def _on_pose(self, msg: PoseStamped) -> None:
         cell = self._cell_of(msg)
         if cell is None:
+            return
+        self._last_cell = cell
+        if not self._ready.is_set():
             return
         row = self.agent.q_row(cell)
         self._proposal_pub.publish(
