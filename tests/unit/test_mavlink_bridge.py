@@ -10,6 +10,7 @@ import socket
 import threading
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -98,6 +99,32 @@ def test_no_autopilot_on_the_port_fails_at_the_deadline() -> None:
         bridge.stop(timeout_s=1.0)
     errors = [e.text for e in events.items if isinstance(e, LogEvent)]
     assert errors == [f"no autopilot heartbeat within 0.5 s on {config.connection}"]
+
+
+@pytest.mark.parametrize("vehicle_signs", [True, False])
+def test_signed_link_over_udp(tmp_path: Path, vehicle_signs: bool) -> None:
+    key_file = tmp_path / "key.hex"
+    key_file.write_text("5a" * 32 + "\n")
+    port = free_port()
+    vehicle = EmulatorConfig(
+        connection=f"udpout:127.0.0.1:{port}",
+        climb_rate_mps=20.0,
+        signing_key_file=str(key_file) if vehicle_signs else "",
+    )
+    config = MavlinkConfig(
+        connection=f"udpin:127.0.0.1:{port}", signing_key_file=str(key_file), heartbeat_wait_s=1.0
+    )
+    with EmulatorServer(vehicle) as server:
+        bridge = MavlinkBridge(config, MissionGeometry((0.0, 0.0, 0.0), 5.0), Events()).start()
+        try:
+            wanted = BridgeState.READY if vehicle_signs else BridgeState.FAILED
+            wait_for(lambda: bridge.state is wanted, f"state {wanted}")
+        finally:
+            bridge.stop(timeout_s=5.0)
+        with server.locked():
+            assert server.emulator.counters.bad_input == 0 if vehicle_signs else not server.emulator.armed
+    if not vehicle_signs:  # an unsigned autopilot is not heard at all
+        assert bridge.status_values()["last_error"].startswith("no autopilot heartbeat within 1.0 s")
 
 
 def test_a_failing_connection_is_reported_and_ends_the_bridge() -> None:
