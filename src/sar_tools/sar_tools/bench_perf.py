@@ -2,10 +2,11 @@
 
 * Q-updates per second of the numba engine (``sar_core.qlearning.run_episodes``) and of its
   plain-Python twin (``plain_python_run_episodes``, the same algorithm and random stream) on
-  the strategic task of the default grid at 30 % obstacles, and their ratio. The engine runs
-  first once to compile (or load its cache), so its figure is the warm speed.
+  the strategic task of the default grid at 30 % obstacles (the paper's set-up from take-off),
+  and their ratio, in CPU seconds of this process as benchmarks/bench_qlearning.py counts
+  them. The engine runs once first to compile (or load its cache): its figure is warm.
 * The time to train one destination: ``StrategicAgent.train`` with the tuned defaults on that
-  world, the mean and the largest over a few destinations.
+  world, the mean and the largest over a few destinations (wall time).
 * The time to compute the SNR map of that world (``compute_radio_map``), warm, the median.
 * Only when the ROS suite is built (the four node executables are in the install): the wall
   time of one end-to-end mission (``sar-uav mission`` as a subprocess, the scenario's default
@@ -36,39 +37,49 @@ from sar_planner.strategic_agent import StrategicAgent, StrategicConfig
 
 PERF_SCENARIO = "2100mhz-30pct"
 MISSION_SCENARIO = "900mhz-5pct"
-# Episodes of each timing run: the engine's is long enough to last a good fraction of a
-# second, the plain loop's short enough to finish in a few seconds.
-ENGINE_EPISODES = 4000
-PLAIN_EPISODES = 40
+# Episodes of the engine's timing run (a good fraction of a second), and the updates given
+# to the plain-Python loop (a few seconds), as in benchmarks/bench_qlearning.py; the
+# engine's figure is the best of its repeats.
+ENGINE_EPISODES = 100_000
+ENGINE_REPEATS = 3
+PLAIN_UPDATES = 150_000
 TRAIN_DESTINATIONS = 5
 RADIO_REPEATS = 3
 MISSION_TIMEOUT_S = 600.0
 
 
-def _strategic_task(agent: StrategicAgent, goal: tuple[int, int, int], episodes: int, seed: int) -> tuple:
-    """The arrays of ``episodes`` strategic episodes from take-off to ``goal`` (zeros Q)."""
+def _strategic_task(agent: StrategicAgent, goal: tuple[int, int, int], episodes: int) -> tuple:
+    """The arrays of ``episodes`` strategic episodes from take-off to ``goal`` (paper set-up, Q = 0)."""
     reward = agent.reward_table(goal)
     q = np.zeros(agent.next_state.shape, dtype=np.float32)
     starts = np.full(episodes, agent.takeoff_state, dtype=np.int32)
     goals = np.full(episodes, agent.grid.flat_index(goal), dtype=np.int32)
-    config = StrategicConfig.paper(seed=seed, episodes=episodes)
+    config = StrategicConfig.paper(episodes=episodes)
     return q, agent.next_state, reward, agent.terminal, starts, goals, config.arrival_reward, config
 
 
 def q_update_rates() -> dict[str, float]:
-    """Q-updates/s of the engine and of the plain-Python loop, and their ratio."""
+    """Q-updates/s of the engine and of the plain-Python loop, and their ratio.
+
+    CPU time of this process (``time.process_time``), as benchmarks/bench_qlearning.py
+    measures it: the updates one core does, which other processes competing for the cores
+    inflate far less than wall time. The plain loop runs the first episodes of the same
+    workload, up to about ``PLAIN_UPDATES`` updates.
+    """
     world = build_world(load_scenario(PERF_SCENARIO).world)
     agent = StrategicAgent.from_world(world, StrategicConfig())
     goal = sample_destinations(world, 1, np.random.default_rng(0))[0]
-    run_episodes(*_strategic_task(agent, goal, 10, 1), seed=1)  # compile, or load the cache
-    task = _strategic_task(agent, goal, ENGINE_EPISODES, 2)
-    t0 = time.perf_counter()
-    engine = run_episodes(*task, seed=2)
-    engine_s = time.perf_counter() - t0
-    task = _strategic_task(agent, goal, PLAIN_EPISODES, 3)
-    t0 = time.perf_counter()
-    plain = plain_python_run_episodes(*task, seed=3)
-    plain_s = time.perf_counter() - t0
+    run_episodes(*_strategic_task(agent, goal, 10), seed=1)  # compile, or load the cache
+    engine_s = float("inf")
+    for _ in range(ENGINE_REPEATS):
+        task = _strategic_task(agent, goal, ENGINE_EPISODES)
+        t0 = time.process_time()
+        engine = run_episodes(*task, seed=2)
+        engine_s = min(engine_s, time.process_time() - t0)
+    prefix = max(1, int(np.searchsorted(np.cumsum(engine.steps), PLAIN_UPDATES, side="right")))
+    t0 = time.process_time()
+    plain = plain_python_run_episodes(*_strategic_task(agent, goal, prefix), seed=2)
+    plain_s = time.process_time() - t0
     engine_rate = engine.updates / engine_s
     plain_rate = plain.updates / plain_s
     return {
@@ -164,8 +175,8 @@ def perf_table(figures: dict[str, Any]) -> str:
     """The figures as a markdown table for people."""
     rows = [
         ("machine cores", f"{figures['cpu_count']}"),
-        ("Q-updates/s, numba engine", f"{figures['engine_updates_per_s'] / 1e6:.1f} M"),
-        ("Q-updates/s, plain Python loop", f"{figures['plain_python_updates_per_s'] / 1e6:.3f} M"),
+        ("Q-updates/s, numba engine (CPU time)", f"{figures['engine_updates_per_s'] / 1e6:.1f} M"),
+        ("Q-updates/s, plain Python loop (CPU time)", f"{figures['plain_python_updates_per_s'] / 1e6:.3f} M"),
         ("engine / plain Python", f"{figures['engine_over_plain']:.0f} x"),
         ("train one destination (default grid, 30 %, tuned defaults)",
          f"{figures['train_one_destination_s_mean']:.2f} s mean, "

@@ -152,10 +152,11 @@ def render_bar_chart(results: Mapping[str, Any], path: str | os.PathLike[str]) -
         ax.set_title(title)
         ax.set_xticks(x, [scenario_label(s).replace(", ", "\n") for s in scenarios])
         ax.grid(axis="y", alpha=0.3)
-    axes[0].legend(fontsize=8, loc="lower left")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=len(series), fontsize=9)
     fig.suptitle("sar-uav bench paper: the paper's Table II beside this project's methods "
                  "(95 % CI over seeds)")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
