@@ -34,6 +34,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from helpers import NodeProcess, Probe, start_node
+from rclpy.qos import QoSProfile
 from sar_core.params import from_flat
 from sar_core.reachability import reachable_mask
 from sar_core.scenario import load_scenario
@@ -70,6 +71,12 @@ ADVERSARIAL_STEPS = 12
 DECISION_TRIES = 5
 DECISION_WAIT_S = 0.5
 NAN, INF = math.nan, math.inf
+# Both agents publish on the same ``status`` topic: a reader depth of 1 would let one node's
+# status overwrite the other's before the probe takes it.
+STATUS_QOS = QoSProfile(
+    history=LATCHED_QOS.history, depth=100, reliability=LATCHED_QOS.reliability,
+    durability=LATCHED_QOS.durability,
+)
 
 
 def tiny_world():
@@ -110,7 +117,7 @@ class NodeView:
         probe.node.create_subscription(
             DiagnosticArray, f"{namespace}/status",
             lambda m: self.statuses.append(m) if m.status and m.status[0].name == name else None,
-            LATCHED_QOS,
+            STATUS_QOS,
         )
 
     def status(self) -> dict[str, str]:
