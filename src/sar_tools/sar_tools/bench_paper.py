@@ -222,7 +222,8 @@ def run_seed(scenario_name: str, seed: int, settings: BenchSettings) -> SeedRun:
     goals = sample_destinations(world, settings.flights, rng, distinct=True, reachable=reachable)
     cell_size_m = world.grid.cell_size_m
     flights: list[BenchFlight] = []
-    timings["strategic_training"] = timings["reference_paths"] = timings["flights"] = 0.0
+    for key in ("strategic_training", "coverage_goal_training", "reference_paths", "flights"):
+        timings[key] = 0.0
 
     def add(method: str, goal: Cell, record: FlightRecord, astar: FlightRecord, coverage_moves: int = 0,
             ) -> None:
@@ -245,6 +246,10 @@ def run_seed(scenario_name: str, seed: int, settings: BenchSettings) -> SeedRun:
             t = time.perf_counter()
             q = setup.strategic.train(goal).q
             timings["strategic_training"] += time.perf_counter() - t
+            t = time.perf_counter()
+            # As the coverage node: the goal table when goal-conditioned, else the band table.
+            setup.coverage.set_goal(goal)
+            timings["coverage_goal_training"] += time.perf_counter() - t
             t = time.perf_counter()
             flight = combined_rollout(
                 q, setup.coverage.q_table, world.occupied, world.takeoff_cell, goal, setup.arbiter,
