@@ -17,7 +17,7 @@ EXECUTABLES = {
     "sar_coverage": ["coverage_agent"],
     "sar_arbiter": ["arbiter"],
     "sar_ros": [],
-    "sar_sim": ["uav_sim", "mavlink_bridge"],
+    "sar_sim": ["uav_sim", "mavlink_bridge", "autopilot_emulator"],
     "sar_tools": ["sar-uav"],
 }
 
