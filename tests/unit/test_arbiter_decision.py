@@ -11,7 +11,10 @@ from sar_core.errors import ConfigError
 
 INF = math.inf
 PAPER = ArbiterConfig(mode="paper")
-SAFE = ArbiterConfig(mode="safe")  # margin 0.5, budget 20, tolerance 0.05, step cost 2
+# The safe rule as set for the goal-agnostic band table: the cheapest detour level first.
+SAFE = ArbiterConfig(mode="safe", coverage_margin=0.5, detour_choice="cheapest")  # budget 20, step cost 2
+# The defaults (for goal tables): the coverage favourite among the affordable moves, margin 0.1.
+LEAD = ArbiterConfig()
 T, F = True, False
 
 # Strategic row: +x (0) best, +y (2) nearly as good (also progress), the rest clearly worse.
@@ -144,6 +147,48 @@ def test_safe_mode_reasons(c_row, kwargs, text) -> None:
     assert text in decide(S, c_row, SAFE, **kwargs).reason
 
 
+# Goal-table rows: values are minus the cost to go (in steps), so a gain is in steps saved.
+G = [-20.0, -30.0, -20.5, -30.0, -18.0, -22.0]
+
+
+@pytest.mark.parametrize(
+    ("c_row", "kwargs", "action", "source", "extra"),
+    [
+        # The coverage favourite +z (gain 2) wins over the cheaper +y (gain -0.5).
+        (G, {}, 4, Source.COVERAGE, 2),
+        (G, {"distance_to_go": D}, 4, Source.COVERAGE, 2),
+        # Unlike the cheapest-first rule (which would take +y, cost 1, with its own small gain).
+        ([-20.0, -30.0, -19.0, -30.0, -17.0, -22.0], {}, 4, Source.COVERAGE, 2),
+        ([-20.0, -30.0, -19.0, -30.0, -17.0, -22.0], {"distance_to_go": D}, 4, Source.COVERAGE, 2),
+        # When the favourite does not fit the budget, the best affordable one if worth it.
+        ([-20.0, -30.0, -19.0, -30.0, -17.0, -22.0], {"distance_to_go": D, "extra_steps_used": 19},
+         2, Source.COVERAGE, 0),
+        (G, {"distance_to_go": D, "extra_steps_used": 19}, 0, Source.STRATEGIC, 0),
+        # Margin 0.1: a gain of 0.05 keeps the strategic move, 0.25 (one outage cell of a
+        # 12-step flight at the default scale) does not.
+        ([-20.0, -30.0, -19.95, -30.0, -30.0, -30.0], {"distance_to_go": D}, 0, Source.STRATEGIC, 0),
+        ([-20.0, -30.0, -19.75, -30.0, -30.0, -30.0], {"distance_to_go": D}, 2, Source.COVERAGE, 0),
+        # The common rules still hold: never blocked, no undo, no revisit, within budget.
+        (G, {"blocked": [F, F, F, F, T, F]}, 0, Source.AGREE, 0),
+        (G, {"previous_action": 5}, 0, Source.STRATEGIC, 0),
+        (G, {"revisits": [F, F, F, F, T, F]}, 0, Source.STRATEGIC, 0),
+        (G, {"extra_steps_used": 19}, 0, Source.STRATEGIC, 0),
+    ],
+)
+def test_safe_mode_lets_a_goal_table_lead(c_row, kwargs, action, source, extra) -> None:
+    decision = decide(S, c_row, LEAD, **kwargs)
+    assert (decision.action, decision.source, decision.extra_steps) == (action, source, extra)
+    assert decision.reason
+
+
+def test_equal_cost_ties_do_not_override_the_strategic_move() -> None:
+    # Strategic favourite +z (4); the goal table ties +y (2) and +z: no gain, no override.
+    s_row = [2.0, 2.0, 9.0, 2.0, 10.0, 3.0]
+    decision = decide(s_row, [-30.0, -30.0, -20.0, -30.0, -20.0, -30.0], LEAD,
+                      distance_to_go=[6, 6, 4, 6, 4, 6])
+    assert (decision.action, decision.source) == (4, Source.STRATEGIC)
+
+
 def test_safe_budget_zero_allows_only_free_progress() -> None:
     config = ArbiterConfig(mode="safe", detour_budget_steps=0)
     assert decide(S, C_Y, config).action == 0
@@ -167,9 +212,10 @@ def test_opposite_action_is_an_involution_for_26_moves() -> None:
     assert [opposite_action(opposite_action(a, 26), 26) for a in range(26)] == list(range(26))
 
 
-def test_safe_mode_random_rows_never_blocked_never_undo_by_coverage_within_budget() -> None:
+@pytest.mark.parametrize("choice", ["coverage", "cheapest"])
+def test_safe_mode_random_rows_never_blocked_never_undo_by_coverage_within_budget(choice) -> None:
     rng = np.random.default_rng(7)
-    config = ArbiterConfig(mode="safe", detour_budget_steps=6)
+    config = ArbiterConfig(mode="safe", detour_budget_steps=6, detour_choice=choice)
     for flight in range(50):
         used, previous = 0, None
         for _ in range(40):
@@ -236,6 +282,7 @@ def test_bad_inputs_are_refused(args, kwargs, field) -> None:
         ({"progress_tolerance": 1.5}, "arbiter.progress_tolerance"),
         ({"detour_step_cost": 101}, "arbiter.detour_step_cost"),
         ({"detour_step_cost": 1.0}, "arbiter.detour_step_cost"),
+        ({"detour_choice": "best"}, "arbiter.detour_choice"),
     ],
 )
 def test_bad_config_is_refused(kwargs, field) -> None:

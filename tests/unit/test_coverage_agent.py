@@ -49,12 +49,12 @@ def test_rewards_of_a_corridor() -> None:
     # Cells 0..3 along x; cell 2 is in outage. Actions: +x, -x, +y, -y, +z, -z.
     agent = corridor([5.0, 1.0, -3.0, 0.0])
     reward = agent.reward_table()
-    b = agent.config.blocked_penalty
+    b, o = agent.config.blocked_penalty, agent.config.outage_penalty
     assert reward.tolist() == [
         [1, b, b, b, b, b],    # cell 0: +x into covered cell 1, everything else blocked
-        [-1, 1, b, b, b, b],   # cell 1: +x into outage cell 2, -x into cell 0
+        [o, 1, b, b, b, b],    # cell 1: +x into outage cell 2, -x into cell 0
         [1, 1, b, b, b, b],    # cell 2: +x into cell 3 (0 dB = threshold: covered)
-        [b, -1, b, b, b, b],   # cell 3: +x off the grid
+        [b, o, b, b, b, b],    # cell 3: +x off the grid
     ]
     assert agent.next_state.tolist() == [
         [1, 0, 0, 0, 0, 0], [2, 0, 1, 1, 1, 1], [3, 1, 2, 2, 2, 2], [3, 2, 3, 3, 3, 3]

@@ -31,10 +31,20 @@ knows about the state. It has two modes (``ArbiterMode``):
        strategic row: 1 if Q_s(a) is within ``arbiter.progress_tolerance`` (relative) of
        Q_s(A1), else ``arbiter.detour_step_cost`` (on the 6-neighbour grid, a step away and
        a step back); never 0, because the estimate can be wrong.
-    6. Among the actions whose cost fits in what is left of ``arbiter.detour_budget_steps``,
-       take the cheapest level first, and within it the coverage favourite, if its coverage
-       gain Q_cov(a) - Q_cov(A1) exceeds ``arbiter.coverage_margin`` (hysteresis against
-       near-ties); else the next level; else A1.
+    6. Among the actions whose cost fits in what is left of ``arbiter.detour_budget_steps``
+       (the affordable ones), with ``arbiter.detour_choice``:
+
+       * ``coverage`` (default): the coverage favourite, if its coverage gain
+         Q_cov(a) - Q_cov(A1) exceeds ``arbiter.coverage_margin``; else A1. Meant for the
+         goal-conditioned coverage table, whose values are minus a cost to go that already
+         prices every extra step against the outage cells it avoids: the coverage agent
+         leads wherever its plan fits the budget;
+       * ``cheapest``: the cheapest cost level first, and within it the coverage favourite
+         if its gain exceeds the margin; else the next level; else A1. Meant for the paper's
+         goal-agnostic band table, which knows nothing of the goal and whose favourite would
+         pull the UAV anywhere coverage is good.
+
+       The margin is hysteresis against near-ties (float noise, or equal-cost moves).
 
     No oscillation: a coverage move either makes strict progress towards the goal (cost 0,
     only with exact ``distance_to_go``) or spends detour budget, and the budget is finite,
@@ -57,6 +67,8 @@ import numpy.typing as npt
 from sar_core.actions import CONNECTIVITIES, action_deltas
 from sar_core.errors import ConfigError
 from sar_core.params import check_fields, spec
+
+DETOUR_CHOICES = ("coverage", "cheapest")
 
 
 class ArbiterMode(enum.Enum):
@@ -88,7 +100,7 @@ class ArbiterConfig:
         "steps", min_value=0, max_value=100000,
     )
     coverage_margin: float = spec(
-        0.5, "Safe mode: coverage Q gain that a detour must exceed (hysteresis against near-ties)",
+        0.1, "Safe mode: coverage Q gain that a detour must exceed (hysteresis against near-ties)",
         "coverage Q units", min_value=0.0, max_value=1e6,
     )
     progress_tolerance: float = spec(
@@ -98,6 +110,12 @@ class ArbiterConfig:
     detour_step_cost: int = spec(
         2, "Safe mode, no distance-to-go given: extra steps assumed for a move that makes no progress",
         "steps", min_value=0, max_value=100,
+    )
+    detour_choice: str = spec(
+        "coverage", "Safe mode: which affordable coverage move to take: 'coverage' (the coverage "
+        "favourite; for goal-conditioned coverage tables, whose values already price the steps) or "
+        "'cheapest' (the cheapest extra-step level first; for the goal-agnostic band table)",
+        choices=DETOUR_CHOICES,
     )
 
     def __post_init__(self) -> None:
@@ -272,6 +290,14 @@ def _decide_safe(
     affordable = candidates & (cost <= left)
     if not affordable.any():
         why = f"every coverage move costs more than the {left} detour steps left"
+        return Decision(a1, Source.STRATEGIC, why + note)
+    if config.detour_choice == "coverage":
+        a2 = _argmax(c_row, affordable)
+        gain = c_row[a2] - c_row[a1]
+        if gain > config.coverage_margin:
+            why = f"coverage detour: gain {gain:.4g}, {int(cost[a2])} extra steps"
+            return Decision(a2, Source.COVERAGE, why + note, int(cost[a2]))
+        why = f"no affordable coverage move gains more than the margin {config.coverage_margin:g}"
         return Decision(a1, Source.STRATEGIC, why + note)
     # The cheapest detour that is worth it: path length before coverage.
     for level in np.unique(cost[affordable]):

@@ -4,12 +4,20 @@ When the coverage agent's belief of a cell flips between covered and outage, the
 every move into that cell changes. Rather than rerunning Q-learning episodes, the agent
 backs up the affected states with the known deterministic model::
 
-    Q(s, a) <- reward[s, a] + gamma * max_b Q(next_state[s, a], b)
+    Q(s, a) <- reward[s, a] + gamma * (not terminal[s, a]) * max_b Q(next_state[s, a], b)
 
 (Eq. 1 with alpha = 1 and the expectation taken exactly, which is exact for deterministic
-moves; there are no terminal transitions in the coverage MDP). States are processed in
-order of their Bellman error, largest first; when a state's values move by more than
-``tolerance``, its predecessors are queued with priority ``gamma * change``. A state is
+moves; a terminal move, e.g. the arrival of a goal-conditioned table, does not bootstrap).
+With gamma = 1 the backups are value iteration of a shortest-path problem, which converges
+when every cycle of moves has a negative return (each move pays a step penalty).
+
+Order. By default states are processed by their Bellman error, largest first, and when a
+state's values move by more than ``tolerance`` its predecessors are queued with priority
+``gamma * change`` (classic prioritized sweeping). With ``by_value`` (the goal tables, whose
+values are minus a cost to go) the state with the highest value, i.e. the nearest to the goal
+by cost, comes first, as in Dijkstra's algorithm: its successors on the way to the goal are
+then mostly final already, so each state is backed up a few times instead of tens of times
+(measured in docs/coverage.md). The order changes the work, not the fixed point. A state is
 queued at most once at a time. The kernel stops after ``max_backups`` backups and leaves
 the states still queued in ``queued``, so that the caller can resume in the next time slice.
 """
@@ -39,25 +47,43 @@ def predecessor_index(
 
 
 @numba.njit(cache=True)
-def _bellman_error(q, next_state, reward, gamma, s):
-    n_actions = q.shape[1]
+def _backup_value(q, next_state, reward, terminal, gamma, s, a):
+    if terminal[s, a]:
+        return reward[s, a]
+    t = next_state[s, a]
+    best = q[t, 0]
+    for b in range(1, q.shape[1]):
+        if q[t, b] > best:
+            best = q[t, b]
+    return reward[s, a] + gamma * best
+
+
+@numba.njit(cache=True)
+def _bellman_error(q, next_state, reward, terminal, gamma, s):
     worst = 0.0
-    for a in range(n_actions):
-        t = next_state[s, a]
-        best = q[t, 0]
-        for b in range(1, n_actions):
-            if q[t, b] > best:
-                best = q[t, b]
-        err = abs(reward[s, a] + gamma * best - q[s, a])
+    for a in range(q.shape[1]):
+        err = abs(_backup_value(q, next_state, reward, terminal, gamma, s, a) - q[s, a])
         if err > worst:
             worst = err
     return worst
 
 
 @numba.njit(cache=True)
-def sweep(q, next_state, reward, gamma, tolerance, pred_ptr, pred_pair, queued, max_backups):
+def _row_value(q, s):
+    best = q[s, 0]
+    for b in range(1, q.shape[1]):
+        if q[s, b] > best:
+            best = q[s, b]
+    return best
+
+
+@numba.njit(cache=True)
+def sweep(q, next_state, reward, terminal, gamma, tolerance, pred_ptr, pred_pair, queued, max_backups,
+          by_value=False):
     """Run at most ``max_backups`` prioritized backups on ``q`` (float32 [S, A], in place).
 
+    ``terminal`` (bool [S, A]) marks the moves that end an episode (no bootstrap);
+    ``by_value`` selects the order (module docstring).
     ``queued`` (bool [S], in/out) holds the states to process on entry and those left on exit.
     Returns ``(backups, largest_change)``.
     """
@@ -65,7 +91,11 @@ def sweep(q, next_state, reward, gamma, tolerance, pred_ptr, pred_pair, queued, 
     heap = [(0.0, np.int64(0))]
     heap.pop()
     for s in np.flatnonzero(queued):
-        heapq.heappush(heap, (-_bellman_error(q, next_state, reward, gamma, s), np.int64(s)))
+        if by_value:
+            key = -_row_value(q, s)
+        else:
+            key = -_bellman_error(q, next_state, reward, terminal, gamma, s)
+        heapq.heappush(heap, (np.float64(key), np.int64(s)))
     backups = 0
     largest = 0.0
     while len(heap) > 0 and backups < max_backups:
@@ -74,12 +104,7 @@ def sweep(q, next_state, reward, gamma, tolerance, pred_ptr, pred_pair, queued, 
         backups += 1
         change = 0.0
         for a in range(n_actions):
-            t = next_state[s, a]
-            best = q[t, 0]
-            for b in range(1, n_actions):
-                if q[t, b] > best:
-                    best = q[t, b]
-            new = np.float32(reward[s, a] + gamma * best)
+            new = np.float32(_backup_value(q, next_state, reward, terminal, gamma, s, a))
             d = abs(new - q[s, a])
             if d > change:
                 change = d
@@ -91,5 +116,6 @@ def sweep(q, next_state, reward, gamma, tolerance, pred_ptr, pred_pair, queued, 
                 p = pred_pair[k] // n_actions
                 if not queued[p]:
                     queued[p] = True
-                    heapq.heappush(heap, (-gamma * change, p))
+                    key = -_row_value(q, p) if by_value else -gamma * change
+                    heapq.heappush(heap, (np.float64(key), p))
     return backups, largest
