@@ -32,6 +32,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from sar_core.errors import ConfigError
 from sar_core.grid import Cell
@@ -96,6 +97,7 @@ class ArbiterNode(Node):
         self.action_names = self.flight.action_names
 
         self._setpoint_cell: Cell | None = None
+        self._flown_poses: list[PoseStamped] = []
         # Decision points (pose stamps at the setpoint) -> the proposals received for them.
         self._pending: OrderedDict[int, dict[str, Proposal]] = OrderedDict()
         self._pending_cell: dict[int, Cell] = {}
@@ -151,6 +153,7 @@ class ArbiterNode(Node):
             return
         self.state_override = ""
         self.flight.start(cell)
+        self._flown_poses = []
         self._pending.clear()
         self._pending_cell.clear()
         self.get_logger().info(f"goal accepted: cell {list(cell)}")
@@ -250,12 +253,14 @@ class ArbiterNode(Node):
         self._publish_status(final=True)
 
     def _publish_flown(self) -> None:
+        # One pose per step, built once: the path grows by a step per decision.
+        steps, grid = self.tracker.steps, self.world.grid
+        for step in steps[len(self._flown_poses):]:
+            self._flown_poses.append(encode_pose(ns_to_stamp(step.stamp_ns), grid.cell_center_m(step.cell)))
         path = Path()
         path.header.frame_id = topics.MAP_FRAME
         path.header.stamp = self.get_clock().now().to_msg()
-        grid = self.world.grid
-        steps = self.tracker.steps
-        path.poses = [encode_pose(ns_to_stamp(s.stamp_ns), grid.cell_center_m(s.cell)) for s in steps]
+        path.poses = self._flown_poses
         self._flown_pub.publish(path)
 
     def _publish_status(self, final: bool = False) -> None:
@@ -284,7 +289,8 @@ class ArbiterNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node(ArbiterNode, args)
+    # Every callback is short and they share the flight state: one thread.
+    return run_node(ArbiterNode, args, SingleThreadedExecutor)
 
 
 if __name__ == "__main__":

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from sar_core.actions import action_names
 from sar_core.errors import ConfigError
@@ -318,7 +319,8 @@ class CoverageNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node(CoverageNode, args)
+    # One thread is enough: training and refreshes run on the node's own worker thread.
+    return run_node(CoverageNode, args, SingleThreadedExecutor)
 
 
 if __name__ == "__main__":

@@ -13,10 +13,11 @@ Subscribes ``goal`` and ``pose``; publishes ``strategic/proposal``, ``path/plann
 * Once the table is ready, every ``pose`` gets a proposal for the pose's cell, stamped with
   the pose's stamp: the Q-values of all actions and the greedy action (ties broken once per
   goal with a seeded generator, as in the agent's own flights).
-* When the UAV enters a new cell, ``path/planned`` is the greedy flight from there to the
-  goal. If that flight would not arrive (the UAV was led where the table is poor), the table
+* When the UAV enters a cell off the last planned flight (a new table, or the arbiter led it
+  elsewhere), ``path/planned`` becomes the greedy flight from there to the goal. If that
+  flight would not arrive (the UAV was led where the table is poor), the table
   is re-planned, anchored at this cell (once per cell and goal; see ``goal_planner``); no
-  proposal goes out until the new table is ready, so the arbiter holds for that time.
+  further proposal goes out until the new table is ready, so the arbiter holds for that time.
 """
 
 from __future__ import annotations
@@ -24,19 +25,19 @@ from __future__ import annotations
 import threading
 from concurrent.futures import Future, ThreadPoolExecutor
 
-from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from sar_core.actions import action_names
 from sar_core.errors import ConfigError
 from sar_core.grid import Cell
 from sar_core.qtable_store import StoreError
 from sar_core.reachability import reachable_mask
+from sar_core.rollout import FlightRecord
 from sar_core.world import WorldConfig, build_world
 from sar_ros.encoding import (
-    encode_pose,
     encode_proposal,
     encode_status,
     pose_refusal_reason,
@@ -47,6 +48,7 @@ from sar_ros.parameters import ConfigParameters, ConfigSection
 from sar_ros.qos import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
 from sensor_msgs.msg import JointState
 
+from sar_planner.cell_path import CellPoses
 from sar_planner.goal_planner import Plan, PlanFlights, plan_arrives, train_plan
 from sar_planner.goal_validation import goal_cell
 from sar_planner.store_config import StoreConfig
@@ -68,13 +70,14 @@ class StrategicNode(Node):
         ])
         self.params.add_listener(self._on_config)
         self.world = build_world(self.params.get(WorldConfig))
+        self.cell_poses = CellPoses(self.world.grid)
         self._lock = threading.Lock()
         self._set_config(self.params.get(StrategicConfig))
 
         self._generation = 0            # bumped by every accepted goal: older trainings are dropped
         self._goal: Cell | None = None
         self._plan: Plan | None = None
-        self._planned_from: Cell | None = None
+        self._planned_cells: set[Cell] = set()
         self._replanned: set[Cell] = set()
         self._state = "idle"
         self.refused_goals = 0
@@ -131,7 +134,7 @@ class StrategicNode(Node):
         with self._lock:
             self._generation += 1
             generation = self._generation
-            self._plan, self._planned_from = None, None
+            self._plan, self._planned_cells = None, set()
             self._state = "training"
             config = self.config
         self._publish_status()
@@ -178,32 +181,31 @@ class StrategicNode(Node):
         cell = grid.cell_of(position)
         if self.world.occupied[cell]:
             return
-        if cell != self._planned_from and not self._check_plan(plan, cell, msg.header.stamp):
-            return
         state = grid.flat_index(cell)
         self._proposal_pub.publish(
             encode_proposal(msg.header.stamp, self.action_names, plan.q[state], int(plan.policy[state]))
         )
         self.proposals += 1
-
-    def _check_plan(self, plan: Plan, cell: Cell, stamp: Time) -> bool:
-        """On entering ``cell``: publish the planned flight; False if a re-plan was started."""
-        self._planned_from = cell
+        # The check of the plan comes after the proposal, which the arbiter is waiting for. On the
+        # published planned flight the greedy flight from here is its remainder (the policy is
+        # deterministic): nothing to check or publish.
+        if cell in self._planned_cells:
+            return
         record = self.flights.flight(plan, cell)
         if not plan_arrives(record) and cell not in self._replanned:
-            self._replanned.add(cell)
-            self.replans += 1
-            self.get_logger().info(
-                f"greedy flight from {list(cell)} would end {record.outcome.value}: re-planning from there"
-            )
-            self._start_training(plan.goal, cell)
-            return False
-        path = Path()
-        path.header.frame_id = topics.MAP_FRAME
-        path.header.stamp = stamp
-        path.poses = [encode_pose(stamp, self.world.grid.cell_center_m(c)) for c in record.cells]
-        self._planned_pub.publish(path)
-        return True
+            self._replan(plan, cell, record)
+            return
+        self._planned_cells = set(record.cells) if plan_arrives(record) else {cell}
+        self._planned_pub.publish(self.cell_poses.path(record.cells, msg.header.stamp))
+
+    def _replan(self, plan: Plan, cell: Cell, record: FlightRecord) -> None:
+        """The greedy flight from ``cell`` does not arrive: train again, anchored at ``cell``."""
+        self._replanned.add(cell)
+        self.replans += 1
+        self.get_logger().info(
+            f"greedy flight from {list(cell)} would end {record.outcome.value}: re-planning from there"
+        )
+        self._start_training(plan.goal, cell)
 
     # --- status --------------------------------------------------------------------------
 
@@ -229,7 +231,8 @@ class StrategicNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node(StrategicNode, args)
+    # One thread is enough: training runs on the node's own worker, not in the executor.
+    return run_node(StrategicNode, args, SingleThreadedExecutor)
 
 
 if __name__ == "__main__":
