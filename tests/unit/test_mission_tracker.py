@@ -60,14 +60,13 @@ def test_a_flight_to_arrival_counts_steps_outage_and_time() -> None:
     assert summary["goal"] == [2, 0, 0] and summary["steps"] == 2 and summary["outage_steps"] == 1
 
 
-def test_entering_an_occupied_cell_or_leaving_the_region_is_a_crash() -> None:
+def test_entering_an_occupied_cell_is_a_crash_and_a_new_goal_starts_afresh() -> None:
     t = tracker(small_world([(1, 0, 0)]))
     t.start((3, 0, 0))
     assert t.observe((1, 0, 0), 5) is Outcome.CRASHED
     assert t.end_reason == "entered an occupied cell" and t.flown_cells == [(1, 0, 0)]
     t.start((3, 0, 0))
-    assert t.observe(None, 6) is Outcome.CRASHED and t.end_reason == "left the region"
-    assert t.flown_cells == []
+    assert t.outcome is Outcome.FLYING and t.flown_cells == [] and t.end_reason == ""
 
 
 def test_the_step_cap_times_out_and_no_decision_follows() -> None:
@@ -224,6 +223,8 @@ def test_pairer_matches_in_either_order_and_keeps_a_bounded_window() -> None:
     assert pairer.unpaired == (2, 0)
     assert pairer.add_b(3, 1.0) is None            # pose 3 fell out of the window
     assert pairer.add_b(5, 1.0) == ("pose5", 1.0)
+    assert pairer.add_a(5, "pose5") is None and pairer.add_b(5, 1.0) is None   # a stamp pairs once
+    assert pairer.unpaired == (1, 1)
 
 
 @pytest.mark.parametrize("window", [0, -1, 1.5, True])

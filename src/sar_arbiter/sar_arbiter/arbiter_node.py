@@ -104,6 +104,7 @@ class ArbiterNode(Node):
         self.refused_goals = 0
         self.last_refusal = ""
         self.bad_messages = 0
+        self._last_pose_ns = -1
         self.state_override = ""
 
         self._setpoint_pub = self.create_publisher(PoseStamped, topics.SETPOINT, COMMAND_QOS)
@@ -160,12 +161,21 @@ class ArbiterNode(Node):
         self._publish_status()
 
     def _on_pose(self, msg: PoseStamped) -> None:
+        reason = pose_refusal_reason(msg, self.world.grid)
+        if reason is not None:
+            # Garbage (NaN, outside the region, another frame) says nothing about the UAV: it
+            # is counted, and the flight goes on.
+            self._count_bad("pose", reason)
+            return
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        if stamp_ns <= self._last_pose_ns:      # stale or repeated
+            return
+        self._last_pose_ns = stamp_ns
         if self.tracker.outcome is not Outcome.FLYING:
             return
         position = position_of(msg)
         grid = self.world.grid
-        cell = grid.cell_of(position) if grid.contains_position(position) else None
-        stamp_ns = stamp_to_ns(msg.header.stamp)
+        cell = grid.cell_of(position)
         if self.tracker.observe(cell, stamp_ns).final:
             self._end_flight()
             return
@@ -203,9 +213,10 @@ class ArbiterNode(Node):
         if STRATEGIC in slot and COVERAGE in slot:
             self._decide(proposal.stamp_ns, self._pending_cell[proposal.stamp_ns], slot)
 
-    def _count_bad(self, topic: str, error: ConfigError) -> None:
+    def _count_bad(self, topic: str, error: ConfigError | str) -> None:
         self.bad_messages += 1
         self.get_logger().warning(f"ignored a bad {topic} message: {error}", throttle_duration_sec=5.0)
+        self._publish_status()
 
     # --- deciding ------------------------------------------------------------------------
 

@@ -8,9 +8,9 @@ Pure Python (no rclpy): the arbiter node feeds it what it sees, and publishes wh
   ``record_link`` when the ``link`` sample with that stamp arrives, NaN until then).
 * The final cell (goal or crash site) is recorded as a last step with no action.
 * An *outage step* is a step whose measured SNR is below ``radio.snr_threshold_db``.
-* Arrival = the UAV is in the goal cell; crash = the UAV is in an occupied cell (or left the
-  region); timed out = ``mission.max_steps`` decisions without arriving; stuck = the
-  arbiter found no allowed move.
+* Arrival = the UAV is in the goal cell; crash = the UAV is in an occupied cell (a pose
+  outside the region is a bad message, refused before it gets here); timed out =
+  ``mission.max_steps`` decisions without arriving; stuck = the arbiter found no allowed move.
 """
 
 from __future__ import annotations
@@ -115,13 +115,12 @@ class MissionTracker:
         self.outcome = Outcome.FLYING
         self.end_reason = ""
 
-    def observe(self, cell: Cell | None, stamp_ns: int) -> Outcome:
-        """The UAV is in ``cell`` (None: outside the region) at ``stamp_ns``: check crash and arrival."""
+    def observe(self, cell: Cell, stamp_ns: int) -> Outcome:
+        """The UAV is in ``cell`` (inside the region) at ``stamp_ns``: check crash and arrival."""
         if self.outcome is not Outcome.FLYING:
             return self.outcome
-        if cell is None or not self.world.is_free(cell):
-            reason = "entered an occupied cell" if cell is not None else "left the region"
-            self._finish(Outcome.CRASHED, cell, stamp_ns, reason)
+        if not self.world.is_free(cell):
+            self._finish(Outcome.CRASHED, cell, stamp_ns, "entered an occupied cell")
         elif cell == self.goal_cell:
             self._finish(Outcome.ARRIVED, cell, stamp_ns, "reached the goal cell")
         return self.outcome
@@ -161,10 +160,9 @@ class MissionTracker:
             self.outcome = Outcome.STUCK
             self.end_reason = reason
 
-    def _finish(self, outcome: Outcome, cell: Cell | None, stamp_ns: int, reason: str) -> None:
-        if cell is not None:
-            snr_db = self._links.get(stamp_ns, math.nan)
-            self.steps.append(Step(stamp_ns, tuple(cell), None, "final", snr_db))  # type: ignore[arg-type]
+    def _finish(self, outcome: Outcome, cell: Cell, stamp_ns: int, reason: str) -> None:
+        snr_db = self._links.get(stamp_ns, math.nan)
+        self.steps.append(Step(stamp_ns, tuple(cell), None, "final", snr_db))  # type: ignore[arg-type]
         self.outcome = outcome
         self.end_reason = reason
 

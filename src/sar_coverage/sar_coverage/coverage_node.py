@@ -124,6 +124,10 @@ class CoverageNode(Node):
         self.flipped_cells = 0
         self.refreshes = 0
         self.bad_messages = 0
+        self.refused_poses = 0
+        self.last_refusal = ""
+        self._last_pose_ns = -1
+        self._table_saved = False
         self._published_version = -1
 
         self._proposal_pub = self.create_publisher(JointState, topics.COVERAGE_PROPOSAL, COMMAND_QOS)
@@ -188,9 +192,11 @@ class CoverageNode(Node):
             shape=self.agent.next_state.shape,
         )
         if loaded.message:
-            self.get_logger().info(f"store: {loaded.outcome.value}: {loaded.message}")
+            # A stale, corrupt or unwritable store is the user's to fix: warn, keep flying.
+            self.get_logger().warning(f"store: {loaded.outcome.value}: {loaded.message}")
         self.agent.set_table(np.array(loaded.table, dtype=np.float32))
         self._table_source = loaded.outcome.value
+        self._table_saved = loaded.saved
 
     def _train_goal_if_asked(self) -> None:
         with self._lock:
@@ -227,11 +233,16 @@ class CoverageNode(Node):
     # --- executor callbacks: a few array look-ups each -----------------------------------
 
     def _cell_of(self, msg: PoseStamped) -> Cell | None:
-        position = position_of(msg)
-        grid = self.world.grid
-        if not grid.contains_position(position):
+        """The free cell of a valid, new pose; None (counted if bad) otherwise."""
+        reason = pose_refusal_reason(msg, self.world.grid)
+        if reason is not None:
+            with self._lock:
+                self.refused_poses += 1
+                self.last_refusal = f"pose {reason}"
+            self.get_logger().warning(f"pose refused: {reason}", throttle_duration_sec=5.0)
+            self._publish_status()
             return None
-        cell = grid.cell_of(position)
+        cell = self.world.grid.cell_of(position_of(msg))
         return None if self.world.occupied[cell] else cell
 
     def _on_goal(self, msg: PoseStamped) -> None:
@@ -242,8 +253,8 @@ class CoverageNode(Node):
         except ConfigError:
             return
         with self._lock:
-            if self._state == "failed":
-                return
+            if self._state == "failed" or (goal == self.agent.goal_cell and self._goal_request is None):
+                return                           # the goal again: its table serves it already
             self._goal_request = (goal, self._last_cell)
             self._state = "training"
             self._ready.clear()
@@ -257,6 +268,11 @@ class CoverageNode(Node):
         self._last_cell = cell
         if not self._ready.is_set():
             return
+        # A pose no newer than the last one answered is stale or repeated: no second answer.
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        if stamp_ns <= self._last_pose_ns:
+            return
+        self._last_pose_ns = stamp_ns
         row = self.agent.q_row(cell)
         self._proposal_pub.publish(
             encode_proposal(msg.header.stamp, self.action_names, row, self.agent.greedy_action(cell))
@@ -268,13 +284,16 @@ class CoverageNode(Node):
                 self._observe(*pair)
 
     def _on_link(self, msg: JointState) -> None:
-        if not self._ready.is_set() or not self.params.get(OnlineConfig).enabled:
-            return
         try:
             sample = decode_link(msg)
         except ConfigError as error:
-            self.bad_messages += 1
+            with self._lock:
+                self.bad_messages += 1
+                self.last_refusal = f"link {error}"
             self.get_logger().warning(f"ignored a bad link message: {error}", throttle_duration_sec=5.0)
+            self._publish_status()
+            return
+        if not self._ready.is_set() or not self.params.get(OnlineConfig).enabled:
             return
         with self._lock:
             pair = self._pairer.add_b(sample.stamp_ns, sample.snr_db)
@@ -306,6 +325,9 @@ class CoverageNode(Node):
                 "flipped_cells": self.flipped_cells,
                 "refreshes": self.refreshes,
                 "bad_messages": self.bad_messages,
+                "refused_poses": self.refused_poses,
+                "last_refusal_reason": self.last_refusal,
+                "table_saved": self._table_saved,
             }
         level = DiagnosticStatus.ERROR if values["state"] == "failed" else DiagnosticStatus.OK
         now = self.get_clock().now().to_msg()

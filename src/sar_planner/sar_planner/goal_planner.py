@@ -41,7 +41,8 @@ class Plan:
     policy: npt.NDArray[np.int32]       # [S] greedy action, ties broken once (seeded)
     source: str                         # "trained", or the store's outcome ("loaded", ...)
     train_time_s: float
-    store_message: str = ""
+    store_message: str = ""             # why the store's table was not used, or could not be saved
+    saved: bool = False                 # the table is in the store
 
 
 def train_plan(
@@ -65,7 +66,9 @@ def train_plan(
         shape=agent.next_state.shape,
     )
     agent.set_table(goal, loaded.table)
-    return Plan(goal, None, loaded.table, agent.policy(goal), loaded.outcome.value, 0.0, loaded.message)
+    return Plan(
+        goal, None, loaded.table, agent.policy(goal), loaded.outcome.value, 0.0, loaded.message, loaded.saved
+    )
 
 
 class PlanFlights:

@@ -42,6 +42,7 @@ from sar_ros.encoding import (
     encode_status,
     pose_refusal_reason,
     position_of,
+    stamp_to_ns,
 )
 from sar_ros.node_main import run_node
 from sar_ros.parameters import ConfigParameters, ConfigSection
@@ -81,7 +82,9 @@ class StrategicNode(Node):
         self._replanned: set[Cell] = set()
         self._state = "idle"
         self.refused_goals = 0
+        self.refused_poses = 0
         self.last_refusal = ""
+        self._last_pose_ns = -1
         self.proposals = 0
         self.replans = 0
         self._trainer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="strategic-train")
@@ -125,7 +128,14 @@ class StrategicNode(Node):
             self._publish_status()
             return
         with self._lock:
-            self._goal, self._replanned = cell, set()
+            same = cell == self._goal and self._state in ("training", "ready")
+            self._goal = cell
+        if same:
+            # The goal again (a repeated click): keep the table that serves it.
+            self._publish_status()
+            return
+        with self._lock:
+            self._replanned = set()
         self.get_logger().info(f"goal accepted: cell {list(cell)}; training its Q-table")
         self._start_training(cell, None)
 
@@ -155,7 +165,8 @@ class StrategicNode(Node):
             self._publish_status()
             return
         if plan.store_message:
-            self.get_logger().info(f"store: {plan.source}: {plan.store_message}")
+            # A stale, corrupt or unwritable store is the user's to fix: warn, keep flying.
+            self.get_logger().warning(f"store: {plan.source}: {plan.store_message}")
         with self._lock:
             if generation != self._generation:
                 return
@@ -170,15 +181,21 @@ class StrategicNode(Node):
     # --- poses ---------------------------------------------------------------------------
 
     def _on_pose(self, msg: PoseStamped) -> None:
+        reason = pose_refusal_reason(msg, self.world.grid)
+        if reason is not None:
+            self._refuse_pose(reason)
+            return
         with self._lock:
             plan = self._plan
         if plan is None:
             return
-        position = position_of(msg)
-        grid = self.world.grid
-        if not grid.contains_position(position):
+        # A pose no newer than the last one answered is stale or repeated: no second answer.
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        if stamp_ns <= self._last_pose_ns:
             return
-        cell = grid.cell_of(position)
+        self._last_pose_ns = stamp_ns
+        grid = self.world.grid
+        cell = grid.cell_of(position_of(msg))
         if self.world.occupied[cell]:
             return
         state = grid.flat_index(cell)
@@ -197,6 +214,13 @@ class StrategicNode(Node):
             return
         self._planned_cells = set(record.cells) if plan_arrives(record) else {cell}
         self._planned_pub.publish(self.cell_poses.path(record.cells, msg.header.stamp))
+
+    def _refuse_pose(self, reason: str) -> None:
+        with self._lock:
+            self.refused_poses += 1
+            self.last_refusal = f"pose {reason}"
+        self.get_logger().warning(f"pose refused: {reason}", throttle_duration_sec=5.0)
+        self._publish_status()
 
     def _replan(self, plan: Plan, cell: Cell, record: FlightRecord) -> None:
         """The greedy flight from ``cell`` does not arrive: train again, anchored at ``cell``."""
@@ -217,6 +241,8 @@ class StrategicNode(Node):
                 "table_source": self._plan.source if self._plan is not None else "",
                 "train_time_s": round(self._plan.train_time_s, 4) if self._plan is not None else 0.0,
                 "replans": self.replans,
+                "table_saved": self._plan.saved if self._plan is not None else False,
+                "refused_poses": self.refused_poses,
                 "refused_goals": self.refused_goals,
                 "last_refusal_reason": self.last_refusal,
                 "proposals": self.proposals,
