@@ -105,3 +105,34 @@ def test_paper_mode_arrives_only_with_a_coverage_agent_that_knows_the_goal(
     assert flight.outcome is outcome
     if outcome is Outcome.TIMED_OUT:
         assert len(flight.cells) == MissionConfig().max_steps     # one cell per decided move
+
+
+def test_a_replan_anchored_where_the_plan_fails_arrives_from_there() -> None:
+    world = build_world(load_scenario("2100mhz-30pct").world)
+    config = StrategicConfig()
+    goal = default_goal_cell(world, reachable_mask(world))
+    plan = train_plan(world, config, goal)
+    flights = PlanFlights(world, config)
+    assert plan.anchor is None and plan_arrives(flights.flight(plan, world.takeoff_cell))
+    # Cells far from the take-off flight, where the table was rarely trained; some do not arrive.
+    candidates = np.argwhere(reachable_mask(world))[::97]
+    failing = [tuple(int(v) for v in c) for c in candidates
+               if not plan_arrives(flights.flight(plan, tuple(int(v) for v in c)))]
+    assert failing, "every sampled cell arrives: nothing to re-plan (test needs a poorer table)"
+    for cell in failing[:3]:
+        replan = train_plan(world, config, goal, cell)
+        assert replan.anchor == cell and replan.source == "trained"
+        assert plan_arrives(flights.flight(replan, cell))
+
+
+def test_the_store_keeps_the_take_off_table_of_a_goal(tmp_path) -> None:  # noqa: ANN001
+    world = build_world(load_scenario("900mhz-5pct").world)
+    config = StrategicConfig()
+    goal = default_goal_cell(world, reachable_mask(world))
+    first = train_plan(world, config, goal, store_dir=str(tmp_path))
+    second = train_plan(world, config, goal, store_dir=str(tmp_path))
+    assert first.source == "trained: no stored table" and first.saved
+    assert second.source == "loaded" and second.store_message == ""
+    assert np.array_equal(first.q, second.q) and np.array_equal(first.policy, second.policy)
+    anchored = train_plan(world, config, goal, world.takeoff_cell, store_dir=str(tmp_path))
+    assert anchored.source == "trained" and not anchored.saved     # re-plans are not stored
