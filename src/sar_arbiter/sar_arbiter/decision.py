@@ -90,7 +90,7 @@ class Source(enum.Enum):
 
 @dataclass(frozen=True)
 class ArbiterConfig:
-    """Parameters of the decision rule (prefix ``arbiter.``)."""
+    """Parameters of the decision rule, and the arbiter node's input deadlines (prefix ``arbiter.``)."""
 
     mode: str = spec(
         "safe", "Decision rule: 'paper' (Algorithm 3 as printed) or 'safe'", choices=("paper", "safe")
@@ -116,6 +116,16 @@ class ArbiterConfig:
         "favourite; for goal-conditioned coverage tables, whose values already price the steps) or "
         "'cheapest' (the cheapest extra-step level first; for the goal-agnostic band table)",
         choices=DETOUR_CHOICES,
+    )
+    proposal_timeout_s: float = spec(
+        0.5, "Node: wall time a pose may wait for an agent's proposal before that agent counts as "
+        "silent (coverage silent: strategic-only decisions; strategic silent: hold)", "s",
+        min_value=0.0, min_exclusive=True, max_value=60.0,
+    )
+    vehicle_timeout_s: float = spec(
+        1.0, "Node: wall time without a valid new pose after which the vehicle counts as silent and "
+        "no setpoint is sent (longer than the pose period)", "s",
+        min_value=0.0, min_exclusive=True, max_value=60.0,
     )
 
     def __post_init__(self) -> None:
