@@ -8,6 +8,8 @@ from __future__ import annotations
 
 CLOCK = "/clock"
 GOAL = "goal"
+GOAL_CURRENT = "goal/current"
+"""The goal of the arbiter's current flight, latched: a restarted agent learns it from here."""
 POSE = "pose"
 ODOM = "odom"
 LINK = "link"
