@@ -1,7 +1,8 @@
 """ROS node ``uav_sim``: the simulated UAV and base station over DDS (logic in ``sar_sim.uav_sim``).
 
 Builds the World and the RadioMap from the scenario parameters (``world.*``, ``radio.*``), then
-on every tick publishes ``/clock`` (if ``sim.publish_clock``), ``pose``, ``odom`` and ``link``,
+on every tick publishes ``/clock`` (only with ``sim.publish_clock``, which also decides
+whether the node has a /clock publisher at all), ``pose``, ``odom`` and ``link``,
 all with the same sim-time stamp, and ``status`` periodically and on every event. Flies toward
 the last accepted ``setpoint``; ``reset`` (std_srvs/Trigger) puts the UAV back at take-off.
 The ``sim.*`` parameters, including the channel change, can be changed at run time.
@@ -26,6 +27,7 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sar_core.errors import ConfigError
 from sar_core.radio_map import RadioConfig, compute_radio_map, measure
@@ -80,7 +82,10 @@ class UavSimNode(Node):
         self._last_setpoint: tuple[int, tuple[float, ...]] | None = None
         self._wall_mark = (time.monotonic(), 0)
 
-        self.clock_pub = self.create_publisher(ClockMsg, topics.CLOCK, CLOCK_QOS)
+        # Only a clock source has a /clock publisher, so that `ros2 topic info /clock` counts the
+        # sources (one per mission, also with a second UAV whose sim does not publish it).
+        self.clock_pub: Publisher | None = None
+        self._set_clock_publisher(config.publish_clock)
         self.pose_pub = self.create_publisher(PoseStamped, topics.POSE, SENSOR_QOS)
         self.odom_pub = self.create_publisher(Odometry, topics.ODOM, SENSOR_QOS)
         self.link_pub = self.create_publisher(JointState, topics.LINK, SENSOR_QOS)
@@ -102,7 +107,7 @@ class UavSimNode(Node):
     def _on_tick(self) -> None:
         result = self.sim.step()
         stamp = ns_to_stamp(self.sim.now_ns)
-        if self.sim.config.publish_clock:
+        if self.clock_pub is not None:
             self.clock_pub.publish(ClockMsg(clock=stamp))
         position = self.sim.position_m
         self.pose_pub.publish(encode_pose(stamp, position))
@@ -157,11 +162,20 @@ class UavSimNode(Node):
         if config.seed != self.sim.config.seed:
             self.rng = np.random.default_rng(config.seed)
         self.sim.config = config
+        self._set_clock_publisher(config.publish_clock)
         self.timer.timer_period_ns = round(config.wall_period_s * 1e9)
         self._wall_mark = (time.monotonic(), self.sim.now_ns)
         self._publish_status()
 
     # --- helpers ----------------------------------------------------------------------------
+
+    def _set_clock_publisher(self, publish_clock: bool) -> None:
+        """Create the /clock publisher when ``publish_clock`` turns on, destroy it when it turns off."""
+        if publish_clock and self.clock_pub is None:
+            self.clock_pub = self.create_publisher(ClockMsg, topics.CLOCK, CLOCK_QOS)
+        elif not publish_clock and self.clock_pub is not None:
+            self.destroy_publisher(self.clock_pub)
+            self.clock_pub = None
 
     def _measure_link(self, position: np.ndarray) -> tuple[float, float]:
         snr_db, rsrp_dbm = measure(self.radio_map, position, self.rng)
