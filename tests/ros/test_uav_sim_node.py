@@ -255,3 +255,22 @@ def test_ctrl_c_shuts_the_node_down_cleanly(tmp_path: Path, probe: Probe) -> Non
         returncode = node.stop()
     assert returncode == 0, node.output()
     assert "Traceback" not in node.output()
+
+
+def test_only_a_clock_source_has_a_clock_publisher(
+    sim: SimView, launch: Callable[..., NodeProcess]
+) -> None:
+    """The module's sim publishes /clock; a second UAV's sim with publish_clock false adds no
+    /clock publisher (``ros2 topic info /clock`` counts one), until the parameter turns it on."""
+    namespace = "/second_uav"
+    second = launch("sar_sim", "uav_sim", scenario=SCENARIO, namespace=namespace,
+                    parameters={**FLAT_WORLD, "sim.publish_clock": False})
+    node = sim.probe.node
+    sim.probe.wait_for_publishers(f"{namespace}/pose", 1, START_TIMEOUT_S)
+    sim.probe.spin_for(0.5)                      # the second sim's endpoints are all discovered
+    assert second.returncode() is None, second.output()
+    assert node.count_publishers("/clock") == 1
+    assert sim.probe.set_parameters(f"{namespace}/uav_sim", {"sim.publish_clock": True})[0].successful
+    sim.probe.wait_for(lambda: node.count_publishers("/clock") == 2, TIMEOUT_S, "a second /clock publisher")
+    assert sim.probe.set_parameters(f"{namespace}/uav_sim", {"sim.publish_clock": False})[0].successful
+    sim.probe.wait_for(lambda: node.count_publishers("/clock") == 1, TIMEOUT_S, "the second one gone")
