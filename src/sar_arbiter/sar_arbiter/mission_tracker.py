@@ -154,6 +154,10 @@ class MissionTracker:
                 break
         return False
 
+    def forget_link_samples(self) -> None:
+        """Drop the link samples not yet attached: their stamps belong to a clock that restarted."""
+        self._links.clear()
+
     def stop(self, reason: str) -> None:
         """End the flight because no move is allowed (every neighbour blocked)."""
         if self.outcome is Outcome.FLYING:
