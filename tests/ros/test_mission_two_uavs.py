@@ -2,7 +2,8 @@
 
 Each UAV has its own four node processes (started by the mission runner); only the first
 simulator publishes ``/clock`` (``sim.publish_clock: false`` for the second), which every node of
-both UAVs uses as sim time: the test checks that the /clock stream has one source.
+both UAVs uses as sim time: the test checks that the /clock stream has one source and
+that /clock has one publisher (the second simulator creates none).
 Every other topic is relative, hence namespaced.
 """
 
@@ -73,6 +74,7 @@ def test_two_uavs_fly_at_once_in_their_namespaces_with_one_clock(tmp_path: Path)
         # merged /clock stream jump back and forth.
         clock = clock_samples(client, context)
         assert len(clock) >= 5 and bool(np.all(np.diff(clock) > 0)), clock
+        assert client.count_publishers("/clock") == 1     # the second sim has no /clock publisher
         for name, mission in missions.items():
             ns = mission.spec.namespace
             assert mission.outcome() == "arrived", mission.status(ARBITER_NODE)
