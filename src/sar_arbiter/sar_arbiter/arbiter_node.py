@@ -20,18 +20,34 @@ Flow of one flight:
    move is flown instead, and with no allowed move the flight ends as ``stuck``.
 5. The flight ends at arrival, crash, ``mission.max_steps`` moves or stuck; no setpoint
    follows. The final status carries the flown cells and the SNR measured at each step.
+
+Faults (``sar_arbiter.liveness``; deadlines on the steady wall clock, checked by a timer, so
+they hold when sim time stops with the simulator):
+
+* a pose that waits more than ``arbiter.proposal_timeout_s`` for the coverage agent's
+  proposal makes the arbiter decide on the strategic proposal alone (``fallback``) until the
+  coverage agent answers again; for the strategic agent's, it holds: no setpoint at all;
+* no valid new pose for ``arbiter.vehicle_timeout_s``: no decision (a late proposal of an
+  old pose is not flown); the first fresh pose is decided from where the vehicle is;
+* each change is logged and shown in ``status`` (``decision_mode``, ``degraded``);
+* every accepted goal is republished on the latched ``goal/current``, which the agents also
+  subscribe to: an agent that (re)starts after the goal was sent learns it from there;
+* ROS time going backwards (a restarted simulator: sim time starts at 0 again) starts the
+  pose stamp order again.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import time
 from collections import OrderedDict
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
+from rclpy.clock import Clock, ClockType, TimeJump
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from sar_core.errors import ConfigError
@@ -41,6 +57,7 @@ from sar_core.reachability import reachable_mask
 from sar_core.world import WorldConfig, build_world
 from sar_planner.goal_validation import goal_cell
 from sar_planner.strategic_agent import StrategicConfig
+from sar_ros.clock_restart import on_clock_restart
 from sar_ros.encoding import (
     Proposal,
     decode_link,
@@ -61,12 +78,14 @@ from visualization_msgs.msg import MarkerArray
 
 from sar_arbiter.decision import ArbiterConfig
 from sar_arbiter.flight_arbiter import FlightArbiter
+from sar_arbiter.liveness import COVERAGE, STRATEGIC, DecisionMode, InputsState, InputWatch
 from sar_arbiter.markers import world_markers
 from sar_arbiter.mission_tracker import MissionConfig, Outcome
 from sar_ros import topics
 
-STRATEGIC = "strategic"
-COVERAGE = "coverage"
+# The input deadlines are checked this many times per (shortest) deadline: a silence is noticed
+# at most a fifth of a deadline late.
+CHECKS_PER_DEADLINE = 5
 
 
 class ArbiterNode(Node):
@@ -106,12 +125,16 @@ class ArbiterNode(Node):
         self.bad_messages = 0
         self._last_pose_ns = -1
         self.state_override = ""
+        arbiter = self.params.get(ArbiterConfig)
+        self._watch = InputWatch(arbiter.proposal_timeout_s, arbiter.vehicle_timeout_s, time.monotonic())
+        self._inputs = InputsState(DecisionMode.COMBINED, "", False, ())
 
         self._setpoint_pub = self.create_publisher(PoseStamped, topics.SETPOINT, COMMAND_QOS)
         self._decision_pub = self.create_publisher(String, topics.DECISION, COMMAND_QOS)
         self._flown_pub = self.create_publisher(Path, topics.PATH_FLOWN, LATCHED_QOS)
         self._status_pub = self.create_publisher(DiagnosticArray, topics.STATUS, LATCHED_QOS)
         self._markers_pub = self.create_publisher(MarkerArray, topics.MARKERS, LATCHED_QOS)
+        self._goal_pub = self.create_publisher(PoseStamped, topics.GOAL_CURRENT, LATCHED_QOS)
         radio_map = compute_radio_map(self.world, radio)
         now = self.get_clock().now().to_msg()
         self._markers_pub.publish(world_markers(now, self.world, radio_map.snr_db, radio.snr_threshold_db))
@@ -125,6 +148,10 @@ class ArbiterNode(Node):
         self.create_subscription(
             JointState, topics.COVERAGE_PROPOSAL, lambda m: self._on_proposal(COVERAGE, m), COMMAND_QOS
         )
+        self._inputs_timer = self.create_timer(
+            self._check_period_s(arbiter), self._check_inputs, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
+        self._clock_restart = on_clock_restart(self, self._on_clock_restart)
         self._publish_status()
         self.get_logger().info(f"ready: mode {self.params.get(ArbiterConfig).mode}, world {self.world.shape}")
 
@@ -135,6 +162,8 @@ class ArbiterNode(Node):
             self.tracker.config = config
         elif isinstance(config, ArbiterConfig):
             self.flight.arbiter = config
+            self._watch.configure(config.proposal_timeout_s, config.vehicle_timeout_s)
+            self._inputs_timer.timer_period_ns = round(self._check_period_s(config) * 1e9)
         self._publish_status()
 
     def _on_goal(self, msg: PoseStamped) -> None:
@@ -154,9 +183,13 @@ class ArbiterNode(Node):
             return
         self.state_override = ""
         self.flight.start(cell)
+        self._watch.start_flight()
+        # The first move of a flight is decided from wherever the UAV is.
+        self._setpoint_cell = None
         self._flown_poses = []
         self._pending.clear()
         self._pending_cell.clear()
+        self._goal_pub.publish(msg)
         self.get_logger().info(f"goal accepted: cell {list(cell)}")
         self._publish_status()
 
@@ -171,6 +204,13 @@ class ArbiterNode(Node):
         if stamp_ns <= self._last_pose_ns:      # stale or repeated
             return
         self._last_pose_ns = stamp_ns
+        now_s = time.monotonic()
+        if self._watch.vehicle_silent(now_s):
+            # What the vehicle did meanwhile is unknown: decide from where it is now.
+            silence_s = self._watch.vehicle_silence_s(now_s)
+            self.get_logger().info(f"vehicle heard after {silence_s:.1f} s without a pose")
+            self._setpoint_cell = None
+        self._watch.pose(stamp_ns, now_s)
         if self.tracker.outcome is not Outcome.FLYING:
             return
         position = position_of(msg)
@@ -206,24 +246,77 @@ class ArbiterNode(Node):
         except ConfigError as error:
             self._count_bad(f"{source}/proposal", error)
             return
+        self._watch.proposal(source, proposal.stamp_ns)
         slot = self._pending.get(proposal.stamp_ns)
         if slot is None or self.tracker.outcome is not Outcome.FLYING:
             return
         slot[source] = proposal
-        if STRATEGIC in slot and COVERAGE in slot:
-            self._decide(proposal.stamp_ns, self._pending_cell[proposal.stamp_ns], slot)
+        self._decide_if_ready(proposal.stamp_ns)
 
     def _count_bad(self, topic: str, error: ConfigError | str) -> None:
         self.bad_messages += 1
         self.get_logger().warning(f"ignored a bad {topic} message: {error}", throttle_duration_sec=5.0)
         self._publish_status()
 
+    # --- input deadlines (steady clock) ----------------------------------------------------
+
+    @staticmethod
+    def _check_period_s(config: ArbiterConfig) -> float:
+        return min(config.proposal_timeout_s, config.vehicle_timeout_s) / CHECKS_PER_DEADLINE
+
+    def _check_inputs(self) -> None:
+        """Timer: notice a silent input (or its return), log it, show it, act on it."""
+        state = self._watch.state(time.monotonic())
+        previous, self._inputs = self._inputs, state
+        if state.vehicle_silent and not previous.vehicle_silent:
+            # A proposal that answers a pose from before the silence is not flown.
+            self._pending.clear()
+            self._pending_cell.clear()
+        if (state.mode, state.silent_agents, state.vehicle_silent) != (
+            previous.mode, previous.silent_agents, previous.vehicle_silent
+        ):
+            if state.mode is DecisionMode.COMBINED:
+                self.get_logger().info("every input heard again: combined decisions")
+            else:
+                self.get_logger().warning(state.reason)
+            self._publish_status()
+        if state.mode is DecisionMode.STRATEGIC_ONLY:
+            for stamp_ns in list(reversed(self._pending)):
+                if self._decide_if_ready(stamp_ns):
+                    break
+
+    def _on_clock_restart(self, jump: TimeJump) -> None:
+        """ROS time went backwards: a restarted simulator stamps from 0 again."""
+        self.get_logger().info(
+            f"ROS time went back {-jump.delta.nanoseconds / 1e9:.3f} s (a restarted clock source): "
+            "pose stamps start again"
+        )
+        self._last_pose_ns = -1
+        self._watch.restart_stamps()
+        self.tracker.forget_link_samples()
+        self._setpoint_cell = None
+        self._pending.clear()
+        self._pending_cell.clear()
+
     # --- deciding ------------------------------------------------------------------------
 
+    def _decide_if_ready(self, stamp_ns: int) -> bool:
+        """Decide the decision point ``stamp_ns`` if its inputs allow it now; True if decided."""
+        slot = self._pending[stamp_ns]
+        now_s = time.monotonic()
+        if STRATEGIC not in slot or self._watch.vehicle_silent(now_s):
+            return False
+        if COVERAGE not in slot and not self._watch.agent_silent(COVERAGE, now_s):
+            return False
+        self._decide(stamp_ns, self._pending_cell[stamp_ns], slot)
+        return True
+
     def _decide(self, stamp_ns: int, cell: Cell, proposals: dict[str, Proposal]) -> None:
-        strategic, coverage = proposals[STRATEGIC], proposals[COVERAGE]
+        # Without a coverage proposal (the agent is silent) the rule falls back to the strategic one.
+        strategic, coverage = proposals[STRATEGIC], proposals.get(COVERAGE)
         move = self.flight.choose(
-            cell, strategic.q_values, coverage.q_values, strategic.action, coverage.action
+            cell, strategic.q_values, None if coverage is None else coverage.q_values,
+            strategic.action, None if coverage is None else coverage.action,
         )
         self._pending.clear()
         self._pending_cell.clear()
@@ -253,6 +346,7 @@ class ArbiterNode(Node):
     # --- outputs -------------------------------------------------------------------------
 
     def _end_flight(self) -> None:
+        self._watch.end_flight()
         self._pending.clear()
         self._pending_cell.clear()
         summary = self.tracker.summary()
@@ -285,6 +379,9 @@ class ArbiterNode(Node):
             "bad_messages": self.bad_messages,
             "detour_steps_used": self.flight.extra_steps_used,
         })
+        inputs = self._watch.state(time.monotonic())
+        values["decision_mode"] = inputs.mode.value
+        values["degraded"] = inputs.reason
         if final:
             steps = self.tracker.steps
             values["flown_cells"] = [list(s.cell) for s in steps]
