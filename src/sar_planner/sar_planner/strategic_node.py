@@ -1,7 +1,8 @@
 """The ``strategic_agent`` node: validates goals, trains the goal's Q-table, proposes a move per pose.
 
-Subscribes ``goal`` and ``pose``; publishes ``strategic/proposal``, ``path/planned`` and
-``status`` (docs/nodes.md has the table with types, QoS and rates).
+Subscribes ``goal``, ``goal/current`` (the arbiter's latched current goal, so that a restarted
+agent learns the goal of the flight under way) and ``pose``; publishes ``strategic/proposal``,
+``path/planned`` and ``status`` (docs/nodes.md has the table with types, QoS and rates).
 
 * A goal is refused (a logged warning, ``status`` state ``refused`` with the reason) when its
   frame is not ``map``, a field is NaN or infinite, or it lies outside the region, inside an
@@ -28,6 +29,7 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
+from rclpy.clock import TimeJump
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from sar_core.actions import action_names
@@ -37,6 +39,7 @@ from sar_core.qtable_store import StoreError
 from sar_core.reachability import reachable_mask
 from sar_core.rollout import FlightRecord
 from sar_core.world import WorldConfig, build_world
+from sar_ros.clock_restart import on_clock_restart
 from sar_ros.encoding import (
     encode_proposal,
     encode_status,
@@ -93,7 +96,9 @@ class StrategicNode(Node):
         self._planned_pub = self.create_publisher(Path, topics.PATH_PLANNED, LATCHED_QOS)
         self._status_pub = self.create_publisher(DiagnosticArray, topics.STATUS, LATCHED_QOS)
         self.create_subscription(PoseStamped, topics.GOAL, self._on_goal, COMMAND_QOS)
+        self.create_subscription(PoseStamped, topics.GOAL_CURRENT, self._on_goal, LATCHED_QOS)
         self.create_subscription(PoseStamped, topics.POSE, self._on_pose, SENSOR_QOS)
+        self._clock_restart = on_clock_restart(self, self._on_clock_restart)
         self._publish_status()
         self.get_logger().info(f"ready: world {self.world.shape}, take-off cell {self.world.takeoff_cell}")
 
@@ -214,6 +219,10 @@ class StrategicNode(Node):
             return
         self._planned_cells = set(record.cells) if plan_arrives(record) else {cell}
         self._planned_pub.publish(self.cell_poses.path(record.cells, msg.header.stamp))
+
+    def _on_clock_restart(self, _jump: TimeJump) -> None:
+        # A restarted simulator stamps from 0 again: its poses are new, not stale.
+        self._last_pose_ns = -1
 
     def _refuse_pose(self, reason: str) -> None:
         with self._lock:
