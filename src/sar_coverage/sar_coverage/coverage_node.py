@@ -1,6 +1,7 @@
 """The ``coverage_agent`` node: the Real-time Adaptive Agent of the scenario's band, retrained online.
 
-Subscribes ``goal``, ``pose`` and ``link``; publishes ``coverage/proposal``,
+Subscribes ``goal``, ``goal/current`` (the arbiter's latched current goal: a restarted agent
+learns the goal of the flight under way), ``pose`` and ``link``; publishes ``coverage/proposal``,
 ``coverage/policy_version`` and ``status`` (docs/nodes.md has the table with types, QoS and rates).
 
 * At start the band's table is trained (or loaded from the Q-table store when
@@ -28,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
+from rclpy.clock import TimeJump
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from sar_core.actions import action_names
@@ -40,6 +42,7 @@ from sar_core.reachability import reachable_mask
 from sar_core.world import WorldConfig, build_world, world_hash
 from sar_planner.goal_validation import goal_cell
 from sar_planner.store_config import StoreConfig
+from sar_ros.clock_restart import on_clock_restart
 from sar_ros.encoding import (
     decode_link,
     encode_proposal,
@@ -114,6 +117,7 @@ class CoverageNode(Node):
         self._lock = threading.Lock()
         self._ready = threading.Event()
         self._goal_request: tuple[Cell, Cell | None] | None = None
+        self._goal_wanted: Cell | None = None   # the goal of the last request (trained, or training)
         self._last_cell: Cell | None = None
         self._work = threading.Event()
         self._stop = threading.Event()
@@ -134,8 +138,10 @@ class CoverageNode(Node):
         self._version_pub = self.create_publisher(UInt32, topics.POLICY_VERSION, LATCHED_QOS)
         self._status_pub = self.create_publisher(DiagnosticArray, topics.STATUS, LATCHED_QOS)
         self.create_subscription(PoseStamped, topics.GOAL, self._on_goal, COMMAND_QOS)
+        self.create_subscription(PoseStamped, topics.GOAL_CURRENT, self._on_goal, LATCHED_QOS)
         self.create_subscription(PoseStamped, topics.POSE, self._on_pose, SENSOR_QOS)
         self.create_subscription(JointState, topics.LINK, self._on_link, SENSOR_QOS)
+        self._clock_restart = on_clock_restart(self, self._on_clock_restart)
         self._publish_status()
         self._worker = threading.Thread(target=self._run_worker, name="coverage-retrain", daemon=True)
         self._worker.start()
@@ -253,8 +259,11 @@ class CoverageNode(Node):
         except ConfigError:
             return
         with self._lock:
-            if self._state == "failed" or (goal == self.agent.goal_cell and self._goal_request is None):
-                return                           # the goal again: its table serves it already
+            # The goal again (a repeated click, or goal/current after goal): its table serves it,
+            # or is training already.
+            if self._state == "failed" or goal == self._goal_wanted:
+                return
+            self._goal_wanted = goal
             self._goal_request = (goal, self._last_cell)
             self._state = "training"
             self._ready.clear()
@@ -282,6 +291,13 @@ class CoverageNode(Node):
                 pair = self._pairer.add_a(stamp_to_ns(msg.header.stamp), cell)
             if pair is not None:
                 self._observe(*pair)
+
+    def _on_clock_restart(self, _jump: TimeJump) -> None:
+        # A restarted simulator stamps from 0 again: its poses are new, and the unpaired samples
+        # of the old run must not pair with the new one's.
+        with self._lock:
+            self._last_pose_ns = -1
+            self._pairer = StampPairer(self.params.get(OnlineConfig).pairing_window)
 
     def _on_link(self, msg: JointState) -> None:
         try:
