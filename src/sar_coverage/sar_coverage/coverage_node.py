@@ -292,9 +292,11 @@ class CoverageNode(Node):
             if pair is not None:
                 self._observe(*pair)
 
-    def _on_clock_restart(self, _jump: TimeJump) -> None:
+    def _on_clock_restart(self, jump: TimeJump) -> None:
         # A restarted simulator stamps from 0 again: its poses are new, and the unpaired samples
         # of the old run must not pair with the new one's.
+        back_s = -jump.delta.nanoseconds / 1e9
+        self.get_logger().info(f"ROS time went back {back_s:.3f} s: pose stamps start again")
         with self._lock:
             self._last_pose_ns = -1
             self._pairer = StampPairer(self.params.get(OnlineConfig).pairing_window)

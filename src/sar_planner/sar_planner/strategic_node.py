@@ -220,8 +220,10 @@ class StrategicNode(Node):
         self._planned_cells = set(record.cells) if plan_arrives(record) else {cell}
         self._planned_pub.publish(self.cell_poses.path(record.cells, msg.header.stamp))
 
-    def _on_clock_restart(self, _jump: TimeJump) -> None:
+    def _on_clock_restart(self, jump: TimeJump) -> None:
         # A restarted simulator stamps from 0 again: its poses are new, not stale.
+        back_s = -jump.delta.nanoseconds / 1e9
+        self.get_logger().info(f"ROS time went back {back_s:.3f} s: pose stamps start again")
         self._last_pose_ns = -1
 
     def _refuse_pose(self, reason: str) -> None:
