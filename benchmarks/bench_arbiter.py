@@ -22,14 +22,15 @@ Columns: arrivals, crashes, outage cells entered per flight, outage step % (outa
 all moves, pooled, as the bench's ``outage_step_pct``), mean path / A* over the arrived flights,
 mean coverage moves (the arbiter took the coverage action), and the goal tables' training time.
 
-``penalties``: the trade-off of ``coverage.outage_penalty`` (in steps): outage step % and path
-ratio of the goal table alone and of the safe rule with it, per penalty.
+``penalties``: the trade-off of ``coverage.outage_penalty``: outage step % and path ratio of the
+goal table alone and of the safe rule with it, per penalty, scaled by the flight's length
+(``outage_penalty_reference_steps``, the default) and constant (reference 0: in steps).
 
 ``budgets``: the same for ``arbiter.detour_budget_steps`` at the default penalty.
 
 ``adaptive``: a channel change (an interference zone of ``--zone-db`` dB over a cylinder of
 ``--zone-radius-m`` around the middle of take-off and base station, the ``sim.interference_*``
-model of ``sar_sim``) after the tables were trained. The same destinations are flown twice by
+model of ``sar_sim``) after the tables were trained. The same destinations are flown ``--rounds`` times by
 a frozen agent (no measurements) and by an adaptive one, which feeds every flown cell's
 measured SNR (post-change truth + N(0, 2 dB)) to ``observe`` and runs ``refresh`` after each
 flight; ``set_goal`` trains each flight's table on the current belief. Printed: outage steps
@@ -95,7 +96,8 @@ class Tally:
     coverage_moves: list[int] = dataclasses.field(default_factory=list)
     seconds: list[float] = dataclasses.field(default_factory=list)
 
-    def add(self, record: FlightRecord, outage: np.ndarray, astar_steps: int, coverage_moves: int = 0) -> None:
+    def add(self, record: FlightRecord, outage: np.ndarray, astar_steps: int,
+            coverage_moves: int = 0) -> None:
         self.outcomes.append(record.outcome.value)
         self.outage.append(outage_count(record.cells, outage))
         self.moves.append(record.steps)
@@ -109,7 +111,9 @@ class Tally:
         crashed = self.outcomes.count("crashed")
         pct = 100.0 * sum(self.outage) / max(sum(self.moves), 1)
         ratio = f"{np.mean(self.ratios):6.3f}" if self.ratios else "     -"
-        train = f"  goal table {np.mean(self.seconds):.2f} s (max {np.max(self.seconds):.2f})" if self.seconds else ""
+        train = ""
+        if self.seconds:
+            train = f"  goal table {np.mean(self.seconds):.2f} s (max {np.max(self.seconds):.2f})"
         return (f"  {label:<22} arrived {arrived:>3}/{n}  crashed {crashed:>2}  outage cells "
                 f"{np.mean(self.outage):5.2f}  outage steps {pct:5.2f} %  path/A* {ratio}  "
                 f"coverage moves {np.mean(self.coverage_moves):5.1f}{train}")
@@ -167,10 +171,12 @@ def flights_section(scene: Scene) -> None:
         best = min_outage_path(scene.world.occupied, scene.outage, scene.world.takeoff_cell, goal)
         n = len(astar) - 1
         for label, cells in (("A*", astar), ("min-outage", best)):
-            tallies[label].add(FlightRecord(cells, FlightOutcome.ARRIVED, len(cells) - 1, 0.0), scene.outage, n)
+            record = FlightRecord(cells, FlightOutcome.ARRIVED, len(cells) - 1, 0.0)
+            tallies[label].add(record, scene.outage, n)
         tallies["strategic"].add(arbitrated(scene, goal, None, safe)[0], scene.outage, n)
         tallies["paper"].add(*_with(arbitrated(scene, goal, band.q_table, paper, guard=False), scene, n))
-        tallies["safe, band table"].add(*_with(arbitrated(scene, goal, band.q_table, BAND_ARBITER), scene, n))
+        band_flight = arbitrated(scene, goal, band.q_table, BAND_ARBITER)
+        tallies["safe, band table"].add(*_with(band_flight, scene, n))
         q = timed_goal(goal_agent, goal, tallies["safe, goal table"])
         tallies["safe, goal table"].add(*_with(arbitrated(scene, goal, q, safe), scene, n))
         tallies["goal table alone"].add(alone(goal_agent, goal, scene.mission.max_steps), scene.outage, n)
@@ -209,8 +215,8 @@ def adaptive_section(scene: Scene, zone_radius_m: float, zone_db: float, rounds:
     print(f"  zone: {zone_db:g} dB within {zone_radius_m:g} m of ({mid[0]:.0f}, {mid[1]:.0f}) m; "
           f"outage share of the free cells {np.mean(scene.outage[~world.occupied]):.1%} -> "
           f"{np.mean(outage_after[~world.occupied]):.1%}")
-    optimum = [outage_count(min_outage_path(world.occupied, outage_after, world.takeoff_cell, g), outage_after)
-               for g in scene.goals]
+    optimum = [outage_count(min_outage_path(world.occupied, outage_after, world.takeoff_cell, g),
+                            outage_after) for g in scene.goals]
     rng = np.random.default_rng(7)
     agents = {"frozen": CoverageAgent.from_world(world, scene.radio_map, CoverageConfig()),
               "adaptive": CoverageAgent.from_world(world, scene.radio_map, CoverageConfig())}
@@ -238,13 +244,16 @@ def main() -> None:
     parser.add_argument("--destinations", type=int, default=30, help="destinations per scenario (default 30)")
     parser.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=SCENARIOS)
     parser.add_argument("--sections", nargs="+", default=["flights"], choices=SECTIONS)
-    parser.add_argument("--penalties", nargs="+", type=float, default=[0.0, 0.5, 1.0, 1.25, 1.5, 2.0, 4.0],
-                        help="outage penalties (steps) of the 'penalties' section")
+    parser.add_argument("--penalties", nargs="+", type=float, default=[0.5, 1.0, 1.5, 2.0, 4.0],
+                        help="'penalties' section: -coverage.outage_penalty values at the default reference")
+    parser.add_argument("--constant-penalties", nargs="+", type=float, default=[1.0, 1.25, 1.5, 2.0, 8.0],
+                        help="'penalties' section: the same with no scaling (reference 0)")
     parser.add_argument("--budgets", nargs="+", type=int, default=[0, 10, 20, 40, 1000],
                         help="detour budgets (steps) of the 'budgets' section")
     parser.add_argument("--zone-radius-m", type=float, default=150.0)
     parser.add_argument("--zone-db", type=float, default=20.0)
-    parser.add_argument("--rounds", type=int, default=2, help="adaptive section: rounds over the destinations")
+    parser.add_argument("--rounds", type=int, default=2,
+                        help="adaptive section: rounds over the destinations")
     args = parser.parse_args()
     for name in args.scenarios:
         scene = load_scene(name, args.destinations)
@@ -254,10 +263,11 @@ def main() -> None:
             flights_section(scene)
         if "penalties" in args.sections:
             reference = CoverageConfig().outage_penalty_reference_steps
+            runs = [(p, reference) for p in args.penalties] + [(p, 0.0) for p in args.constant_penalties]
             sweep_section(scene, [
                 (f"outage_penalty -{p:g}, reference {r:g} steps",
                  CoverageConfig(outage_penalty=-p, outage_penalty_reference_steps=r), ArbiterConfig())
-                for r in (reference, 0.0) for p in args.penalties
+                for p, r in runs
             ])
         if "budgets" in args.sections:
             sweep_section(scene, [(f"detour_budget_steps {b}", CoverageConfig(),

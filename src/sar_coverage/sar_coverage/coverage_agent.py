@@ -7,9 +7,13 @@ Two tables serve the arbiter, one at a time (``q_table``, ``q_row``):
   answers until a goal is set, and always with ``coverage.goal_conditioned: false``;
 * the **goal table** (``set_goal``, with ``coverage.goal_conditioned: true``): trained when a
   goal arrives, on the agent's current radio-map estimate, it weighs the moves to that goal
-  against the outage cells on the way. Its greedy path is the path of least cost
-  ``moves + (outage_penalty / step_penalty) * outage cells entered`` (with ``goal_gamma`` 1):
-  the shortest path with ``outage_penalty`` 0, the minimum-outage path with a large one.
+  against the outage cells on the way. With ``goal_gamma`` 1 its Q-values are minus the cost
+  to go and its greedy path is the path of least cost ``moves + w * outage cells entered``,
+  ``w = (p / step_penalty) * d0 / outage_penalty_reference_steps`` (``p = outage_penalty``,
+  ``d0`` the flight's obstacle-free moves; ``w = p / step_penalty`` with the reference 0): the
+  shortest path with ``p`` 0, the minimum-outage path with a large one. Scaling ``w`` with
+  the flight's length lets long flights detour further than short ones for the same path
+  ratio (``goal_outage_penalty``).
 
 Action Space
     The moves of ``sar_core.actions`` (6 axis moves by default, 26 optionally).
@@ -22,7 +26,7 @@ Reward (``CoverageConfig``; "covered" = believed SNR >= ``radio.snr_threshold_db
     move                    band table (Alg. 2)     goal table
     ======================  ======================  =========================================
     into a covered cell     ``covered_reward``      ``step_penalty``
-    into an outage cell     ``outage_penalty``      ``step_penalty + outage_penalty``
+    into an outage cell     ``outage_penalty``      ``step_penalty + goal_outage_penalty``
     off the grid / solid    ``blocked_penalty``     ``step_penalty + blocked_penalty``
     into the destination    ``destination_reward``  the above + ``destination_reward``
     ======================  ======================  =========================================
