@@ -201,3 +201,13 @@ def test_terrain_above_the_ceiling_at_takeoff_is_refused(tmp_path) -> None:
                          takeoff_xy_m=[5.0, 5.0], bs_xy_m=[15.0, 15.0], dem_path=str(dem))
     with pytest.raises(ConfigError, match=r"^world\.takeoff_xy_m: got \[5\.0, 5\.0\]; accepted: a point"):
         build_world(config)
+
+
+def test_world_config_refuses_a_list_integer_beyond_the_float_range() -> None:
+    """from_flat (and WorldConfig) must raise ConfigError, not OverflowError (world.py _is_real)."""
+    from sar_core.errors import ConfigError
+    from sar_core.params import from_flat
+    from sar_core.world import WorldConfig
+
+    with pytest.raises(ConfigError, match="^world.takeoff_xy_m: "):
+        from_flat(WorldConfig, {"world.takeoff_xy_m": [10**400, 1.0]}, "world.")

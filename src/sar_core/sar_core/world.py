@@ -123,7 +123,13 @@ def _check_type(f: dataclasses.Field, value: object) -> None:
 
 
 def _is_real(value: object) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        # An integer beyond the float range is not a usable coordinate.
+        return False
 
 
 @dataclass(frozen=True, eq=False)
