@@ -1,0 +1,151 @@
+"""Load and soak over real DDS (issue 7, section 4): missions back to back, and SNR at 1 kHz for 60 s.
+
+One set of the four mission nodes (separate processes, ``use_sim_time``, the small world of
+``helpers.flight_graph``, sim speed factor 10) flies mission after mission: goal, arrival,
+the simulator's ``reset`` service, the next goal. What the processes hold is read from
+/proc (VmRSS, /proc/<pid>/task, children). benchmarks/bench_soak.py runs the same for 100
+missions and prints the figures; this module keeps to what the issue bounds:
+
+* missions back to back: every one arrives; no node gains a thread or a child process, no
+  other process appears in the namespace, and no node's memory grows by 10 % or more after
+  the warm-up missions;
+* ``link`` at 1 kHz for 60 s (helpers/link_flood.py, a process of its own, 1 % of the
+  samples with a NaN SNR) into the coverage agent and the arbiter while missions go on:
+  their memory grows by less than 10 % after a 10 s warm-up, the NaN samples they take are
+  refused and counted once, every mission arrives, and both agents answer 99 % of the poses
+  within the arbiter's own deadline (``arbiter.proposal_timeout_s``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import helpers
+import pytest
+from helpers import Probe
+from helpers.flight_graph import SMALL_WORLD, FlightGraph, small_world
+from helpers.mission_loop import MissionLoop, growth, node_stats
+from helpers.procfs import pids_with_argument, rss_kib
+from sar_arbiter.decision import ArbiterConfig
+from sar_core.reachability import reachable_mask
+
+SCENARIO = "900mhz-5pct"
+NAMESPACE = f"/soak_{os.getpid()}"
+COMMON = {**SMALL_WORLD, "use_sim_time": True}
+PARAMETERS = {
+    "uav_sim": {**COMMON, "sim.speed_factor": 10.0},
+    "strategic_agent": COMMON,
+    "coverage_agent": COMMON,
+    "arbiter": {**COMMON, "mission.max_steps": 200},
+}
+NODES = ("uav_sim", "strategic_agent", "coverage_agent", "arbiter")
+WORLD = small_world(SCENARIO)
+GOALS = ((9, 9, 1), (0, 12, 1), (12, 0, 1), (14, 6, 1))
+assert all(reachable_mask(WORLD)[g] for g in GOALS)
+START_TIMEOUT_S = 60.0
+MISSION_TIMEOUT_S = 60.0
+MISSIONS = 5
+WARM_UP_MISSIONS = 2
+MEMORY_GROWTH_BOUND = 0.10      # issue 7: under 10 % growth
+FLOOD_S = 60.0
+FLOOD_RATE_HZ = 1000.0
+BAD_EVERY = 100
+FLOOD_WARM_UP_S = 10.0
+SAMPLE_PERIOD_S = 1.0
+LINK_FLOOD = Path(helpers.__file__).parent / "link_flood.py"
+PROPOSAL_DEADLINE_S = ArbiterConfig().proposal_timeout_s
+
+
+@pytest.fixture(scope="module")
+def graph(ros_context: None, tmp_path_factory: pytest.TempPathFactory) -> Iterator[FlightGraph]:
+    probe = Probe("soak_probe")
+    graph = FlightGraph(probe, tmp_path_factory.mktemp("soak"), NAMESPACE, SCENARIO, PARAMETERS)
+    try:
+        graph.start_up(NODES, START_TIMEOUT_S)
+        yield graph
+    finally:
+        graph.stop()
+        probe.close()
+
+
+def test_missions_back_to_back_leak_no_process_thread_or_memory(graph: FlightGraph) -> None:
+    loop = MissionLoop(graph, WORLD, GOALS, MISSION_TIMEOUT_S)
+    samples = []
+    for _ in range(MISSIONS):
+        loop.run(1)
+        samples.append(node_stats(graph, NODES))
+    print("back to back:", json.dumps(samples))
+    assert loop.outcomes == ["arrived"] * MISSIONS
+    after_warm_up = samples[WARM_UP_MISSIONS - 1:]
+    for name in NODES:
+        threads = [s[name]["threads"] for s in after_warm_up]
+        assert max(threads) <= threads[0], (name, threads)
+        assert all(s[name]["children"] == [] for s in samples), name
+        assert growth([s[name]["rss_kib"] for s in after_warm_up]) < MEMORY_GROWTH_BOUND, name
+    assert pids_with_argument(f"__ns:={NAMESPACE}") == sorted(graph.pid(name) for name in NODES)
+
+
+def _counted(graph: FlightGraph, name: str) -> int:
+    return int(graph.status(name).get("bad_messages", "0"))
+
+
+def test_snr_at_1_khz_for_60_s_keeps_memory_bounded_and_decisions_on_time(
+    graph: FlightGraph, tmp_path: Path
+) -> None:
+    bad_before = {name: _counted(graph, name) for name in ("coverage_agent", "arbiter")}
+    out = tmp_path / "flood.json"
+    command = [sys.executable, str(LINK_FLOOD), "--namespace", NAMESPACE, "--scenario", SCENARIO,
+               "--world", json.dumps(SMALL_WORLD), "--rate-hz", str(FLOOD_RATE_HZ),
+               "--duration-s", str(FLOOD_S), "--bad-every", str(BAD_EVERY), "--out", str(out)]
+    flood = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    loop = MissionLoop(graph, WORLD, GOALS, MISSION_TIMEOUT_S)
+    threads_before = {name: s["threads"] for name, s in node_stats(graph, NODES).items()}
+    started = time.monotonic()
+    rss: dict[str, list[int]] = {name: [] for name in NODES}
+    sampled = started
+    try:
+        while flood.poll() is None:
+            assert time.monotonic() - started < FLOOD_S + START_TIMEOUT_S, "the flood did not end"
+            graph.check_alive()
+            loop.step()
+            graph.probe.spin_once()
+            now = time.monotonic()
+            if now - sampled >= SAMPLE_PERIOD_S:
+                sampled = now
+                if now - started >= FLOOD_WARM_UP_S:
+                    for name in NODES:
+                        rss[name].append(rss_kib(graph.pid(name)))
+    finally:
+        if flood.poll() is None:
+            flood.kill()
+        output = flood.communicate()[0]
+    assert flood.returncode == 0, output
+    result = json.loads(out.read_text())
+    graph.probe.spin_for(0.5)                  # the last counts
+    bad_counted = {name: _counted(graph, name) - bad_before[name] for name in bad_before}
+    sources = [d["source"] for d in graph.decisions_since(started)]
+    print("flood:", json.dumps({
+        "result": result, "bad_counted": bad_counted, "missions": loop.outcomes,
+        "rss_growth": {name: round(growth(values), 4) for name, values in rss.items()},
+        "rss_kib_first_last": {name: [values[0], values[-1]] for name, values in rss.items()},
+        "decisions": len(sources), "fallback_decisions": sources.count("fallback"),
+    }))
+
+    assert result["sent"] >= 0.9 * FLOOD_RATE_HZ * FLOOD_S
+    for name in ("coverage_agent", "arbiter"):
+        assert growth(rss[name]) < MEMORY_GROWTH_BOUND, (name, rss[name])
+        # Best effort: a node short of CPU takes the newest samples and drops the rest (each
+        # NaN sample it takes is counted once); docs/reliability.md has the share taken.
+        assert 0 < bad_counted[name] <= result["bad_sent"], (name, bad_counted)
+    assert len(loop.outcomes) >= 3 and set(loop.outcomes) == {"arrived"}, loop.outcomes
+    after = node_stats(graph, NODES)
+    for name in NODES:
+        assert after[name]["threads"] <= threads_before[name] and not after[name]["children"], (name, after)
+    for agent in ("strategic/proposal", "coverage/proposal"):
+        assert result["latency"][agent]["p99_s"] < PROPOSAL_DEADLINE_S, result["latency"]
