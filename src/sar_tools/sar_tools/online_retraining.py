@@ -355,8 +355,9 @@ def fly_sequence(
     try:
         run = _Run(mission, context)
         watch = run.watch
-        startup_s = run.wait(lambda: mission.ready() and watch.services_ready(), ready_timeout_s,
-                             "waiting for the nodes")
+        # The coverage agent is idle once its first table is published, so its latched version comes too.
+        startup_s = run.wait(lambda: mission.ready() and watch.services_ready() and bool(watch.versions),
+                             ready_timeout_s, "waiting for the nodes")
         flights: list[FlownFlight] = []
         for index in range(plan.flights):
             if index > 0:
