@@ -196,7 +196,7 @@ def _path_record(cells: list[Cell], snr_db: npt.NDArray[np.float32], cell_size_m
 def run_seed(scenario_name: str, seed: int, settings: BenchSettings) -> SeedRun:
     """Fly every method of ``METHODS`` to ``settings.flights`` destinations of one (scenario, seed)."""
     timings: dict[str, float] = {}
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     scenario = load_scenario(scenario_name)
     world, radio = seed_world(scenario, seed)
     truth = compute_radio_map(world, radio)
@@ -258,7 +258,10 @@ def run_seed(scenario_name: str, seed: int, settings: BenchSettings) -> SeedRun:
             )
             timings["flights"] += time.perf_counter() - t
             add(method, goal, flight.record, astar, flight.coverage_moves)
+            setup.strategic.forget(goal)  # 2.4 MB per table on the default grid: one at a time
     timings["total"] = time.perf_counter() - t0
+    # CPU seconds of this process: what the run costs whatever else shares the cores.
+    timings["cpu"] = time.process_time() - cpu0
     maps = SeedMaps(world.occupied, truth.snr_db) if settings.keep_maps and seed == 0 else None
     return SeedRun(scenario.name, seed, radio.f_mhz, scenario.world.obstacle_density, threshold, flights,
                    timings, maps)

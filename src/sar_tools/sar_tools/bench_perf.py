@@ -10,13 +10,18 @@
 * The time to compute the SNR map of that world (``compute_radio_map``), warm, the median.
 * Only when the ROS suite is built (the four node executables are in the install): the wall
   time of one end-to-end mission (``sar-uav mission`` as a subprocess, the scenario's default
-  speed factor). The ROS decision latency is not measured here (no benchmark of it exists yet).
+  speed factor), and the ROS decision latency (pose -> setpoint over DDS, in flight) p50 and
+  p99, measured by ``measure_in_flight`` of benchmarks/bench_decision_latency.py (loaded from
+  the source tree; not measured when the tree is not there).
 
 Timings are printed, never asserted. The machine's core count is part of every result.
 """
 
 from __future__ import annotations
 
+import contextlib
+import importlib.util
+import io
 import json
 import os
 import statistics
@@ -46,6 +51,9 @@ PLAIN_UPDATES = 150_000
 TRAIN_DESTINATIONS = 5
 RADIO_REPEATS = 3
 MISSION_TIMEOUT_S = 600.0
+LATENCY_SCENARIO = "1800mhz-15pct"
+LATENCY_DECISIONS = 300
+LATENCY_SCRIPT = Path("benchmarks") / "bench_decision_latency.py"
 
 
 def _strategic_task(agent: StrategicAgent, goal: tuple[int, int, int], episodes: int) -> tuple:
@@ -156,6 +164,38 @@ def mission_time() -> dict[str, Any]:
     }
 
 
+def _latency_script() -> Path | None:
+    # The repository's benchmarks/ beside src/ (this file is src/sar_tools/sar_tools/ there,
+    # also through the symlinked install).
+    for parent in Path(__file__).resolve().parents:
+        if (parent / LATENCY_SCRIPT).is_file():
+            return parent / LATENCY_SCRIPT
+    return None
+
+
+def decision_latency() -> dict[str, Any]:
+    """p50 / p99 of the pose -> setpoint latency in flight (ms), or why not measured."""
+    missing = ros_suite_missing()
+    script = _latency_script()
+    if missing or script is None:
+        return {"decision_latency_measured": False,
+                "decision_latency_note": missing or f"{LATENCY_SCRIPT} not found (no source tree)"}
+    spec = importlib.util.spec_from_file_location("bench_decision_latency", script)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    try:
+        with tempfile.TemporaryDirectory(prefix="sar-bench-latency-") as logs, \
+                contextlib.redirect_stdout(io.StringIO()):  # the script prints; --json must stay JSON
+            latencies_s = module.measure_in_flight(LATENCY_SCENARIO, LATENCY_DECISIONS, Path(logs))
+    except SystemExit as failure:  # the script's way to say a node died or was not ready
+        return {"decision_latency_measured": False, "decision_latency_note": f"failed: {failure}"}
+    p50, p99 = np.percentile(np.asarray(latencies_s) * 1e3, [50, 99])
+    return {"decision_latency_measured": True, "decision_latency_scenario": LATENCY_SCENARIO,
+            "decision_latency_samples": int(len(latencies_s)),
+            "decision_latency_p50_ms": float(p50), "decision_latency_p99_ms": float(p99)}
+
+
 def measure(with_mission: bool = True) -> dict[str, Any]:
     """Every figure of the module docstring, with the machine's core count."""
     figures: dict[str, Any] = {"cpu_count": os.cpu_count() or 0}
@@ -164,10 +204,11 @@ def measure(with_mission: bool = True) -> dict[str, Any]:
     figures.update(radio_map_time())
     if with_mission:
         figures.update(mission_time())
+        figures.update(decision_latency())
     else:
-        figures.update({"mission_measured": False, "mission_note": "skipped (--no-mission)"})
-    figures["decision_latency_measured"] = False
-    figures["decision_latency_note"] = "no ROS decision-latency benchmark exists yet"
+        skipped = "skipped (--no-mission)"
+        figures.update({"mission_measured": False, "mission_note": skipped,
+                        "decision_latency_measured": False, "decision_latency_note": skipped})
     return figures
 
 
@@ -189,6 +230,12 @@ def perf_table(figures: dict[str, Any]) -> str:
                      f"({figures['mission_scenario']}, {figures['mission_outcome']})"))
     else:
         rows.append(("end-to-end mission wall time", f"not measured: {figures['mission_note']}"))
-    rows.append(("ROS decision latency p50 / p99", f"not measured: {figures['decision_latency_note']}"))
+    if figures.get("decision_latency_measured"):
+        p50, p99 = figures["decision_latency_p50_ms"], figures["decision_latency_p99_ms"]
+        rows.append(("ROS decision latency p50 / p99 (pose -> setpoint, in flight)",
+                     f"{p50:.2f} / {p99:.2f} ms ({figures['decision_latency_samples']} decisions, "
+                     f"{figures['decision_latency_scenario']})"))
+    else:
+        rows.append(("ROS decision latency p50 / p99", f"not measured: {figures['decision_latency_note']}"))
     lines = ["| figure | value |", "|---|---|"] + [f"| {name} | {value} |" for name, value in rows]
     return "\n".join(lines) + "\n"

@@ -69,7 +69,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     perf = sub.add_parser("perf", help="engine, training, radio-map and mission speed on this machine",
                           description=bench_perf.__doc__.splitlines()[0])
     perf.add_argument("--json", action="store_true", help="print the figures as JSON")
-    perf.add_argument("--no-mission", action="store_true", help="skip the end-to-end mission")
+    perf.add_argument("--no-mission", action="store_true",
+                      help="skip the end-to-end mission and the ROS decision latency")
     perf.set_defaults(func=run_perf)
     return parser
 
@@ -111,8 +112,10 @@ def run_paper(args: argparse.Namespace) -> int:
     command = " ".join(["sar-uav bench paper", *_shown_arguments(args)])
     table = bench_report.markdown_table(results, command)
     print(table, end="")
+    cpu_s = sum(r.timings_s["cpu"] for r in runs)
+    results["cpu_time_s"] = cpu_s
     print(f"\n{sum(len(r.flights) for r in runs)} flights in {wall_s:.1f} s on {results['cpu_count']} cores "
-          f"({args.jobs} worker process(es)).")
+          f"({args.jobs} worker process(es), {cpu_s:.1f} CPU-s of flying and training).")
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1) + "\n", encoding="utf-8")
     if args.png_dir:
