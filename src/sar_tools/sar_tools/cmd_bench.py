@@ -67,7 +67,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                        help="worker processes, one (scenario, seed) each at a time (default: the core count)")
     paper.set_defaults(func=run_paper)
     perf = sub.add_parser("perf", help="engine, training, radio-map and mission speed on this machine",
-                          description=bench_perf.__doc__.splitlines()[0])
+                          description="Engine and plain-Python Q-update rates, training, SNR-map, "
+                                      "mission and ROS decision-latency figures of this machine.")
     perf.add_argument("--json", action="store_true", help="print the figures as JSON")
     perf.add_argument("--no-mission", action="store_true",
                       help="skip the end-to-end mission and the ROS decision latency")
