@@ -31,7 +31,7 @@ $(BUILD_STAMP): $(DEPS_STAMP) $(SOURCES)
 
 build: $(BUILD_STAMP)
 
-test: build
+test: build lint
 	$(IN_WS) python -m pytest tests
 
 # The main job: one mission over real DDS (four node processes), report and figure in out/.
@@ -41,7 +41,7 @@ demo: build
 	$(IN_WS) sar-uav mission --scenario 1800mhz-15pct --json out/mission.json --png out/mission.png
 
 lint: $(DEPS_STAMP)
-	$(VENV)/bin/ruff check src tests scripts
+	$(VENV)/bin/ruff check src tests benchmarks
 
 clean:
 	rm -rf build install log .colcon.lock

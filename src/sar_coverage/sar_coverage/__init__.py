@@ -1,1 +1,3 @@
-"""Real-time Adaptive Agent (paper Algorithm 2): Q-learning of cellular coverage with online retraining from live SNR, and its ROS 2 node."""
+"""Real-time Adaptive Agent (paper Algorithm 2): Q-learning of cellular coverage with online retraining
+from live SNR, and its ROS 2 node.
+"""
