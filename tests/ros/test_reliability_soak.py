@@ -10,10 +10,11 @@ missions and prints the figures; this module keeps to what the issue bounds:
   other process appears in the namespace, and no node's memory grows by 10 % or more after
   the warm-up missions;
 * ``link`` at 1 kHz for 60 s (helpers/link_flood.py, a process of its own, 1 % of the
-  samples with a NaN SNR) into the coverage agent and the arbiter while missions go on:
-  their memory grows by less than 10 % after a 10 s warm-up, the NaN samples they take are
-  refused and counted once, every mission arrives, and both agents answer 99 % of the poses
-  within the arbiter's own deadline (``arbiter.proposal_timeout_s``).
+  samples with a NaN SNR; a second one times the answers to each pose) into the coverage
+  agent and the arbiter while missions go on: their memory grows by less than 10 % after a
+  10 s warm-up, the NaN samples they take are refused and counted once, every mission
+  arrives, and both agents answer 99 % of the poses within the arbiter's own deadline
+  (``arbiter.proposal_timeout_s``).
 """
 
 from __future__ import annotations
@@ -21,14 +22,12 @@ from __future__ import annotations
 import json
 import os
 import subprocess
-import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
 
-import helpers
 import pytest
-from helpers import Probe
+from helpers import Probe, link_flood
 from helpers.flight_graph import SMALL_WORLD, FlightGraph, small_world
 from helpers.mission_loop import MissionLoop, growth, node_stats
 from helpers.procfs import pids_with_argument, rss_kib
@@ -58,7 +57,6 @@ FLOOD_RATE_HZ = 1000.0
 BAD_EVERY = 100
 FLOOD_WARM_UP_S = 10.0
 SAMPLE_PERIOD_S = 1.0
-LINK_FLOOD = Path(helpers.__file__).parent / "link_flood.py"
 PROPOSAL_DEADLINE_S = ArbiterConfig().proposal_timeout_s
 
 
@@ -99,18 +97,22 @@ def test_snr_at_1_khz_for_60_s_keeps_memory_bounded_and_decisions_on_time(
     graph: FlightGraph, tmp_path: Path
 ) -> None:
     bad_before = {name: _counted(graph, name) for name in ("coverage_agent", "arbiter")}
-    out = tmp_path / "flood.json"
-    command = [sys.executable, str(LINK_FLOOD), "--namespace", NAMESPACE, "--scenario", SCENARIO,
-               "--world", json.dumps(SMALL_WORLD), "--rate-hz", str(FLOOD_RATE_HZ),
-               "--duration-s", str(FLOOD_S), "--bad-every", str(BAD_EVERY), "--out", str(out)]
-    flood = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    out, timed = tmp_path / "flood.json", tmp_path / "answers.json"
+    processes = [   # the flood, and the process that times the answers
+        subprocess.Popen(
+            link_flood.command(NAMESPACE, SCENARIO, SMALL_WORLD, rate_hz, FLOOD_S, BAD_EVERY, path,
+                               time_answers=rate_hz == 0.0),
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        )
+        for rate_hz, path in ((FLOOD_RATE_HZ, out), (0.0, timed))
+    ]
     loop = MissionLoop(graph, WORLD, GOALS, MISSION_TIMEOUT_S)
     threads_before = {name: s["threads"] for name, s in node_stats(graph, NODES).items()}
     started = time.monotonic()
     rss: dict[str, list[int]] = {name: [] for name in NODES}
     sampled = started
     try:
-        while flood.poll() is None:
+        while any(p.poll() is None for p in processes):
             assert time.monotonic() - started < FLOOD_S + START_TIMEOUT_S, "the flood did not end"
             graph.check_alive()
             loop.step()
@@ -122,11 +124,14 @@ def test_snr_at_1_khz_for_60_s_keeps_memory_bounded_and_decisions_on_time(
                     for name in NODES:
                         rss[name].append(rss_kib(graph.pid(name)))
     finally:
-        if flood.poll() is None:
-            flood.kill()
-        output = flood.communicate()[0]
-    assert flood.returncode == 0, output
+        for process in processes:
+            if process.poll() is None:
+                process.kill()
+    for process in processes:
+        output = process.communicate()[0]
+        assert process.returncode == 0, output
     result = json.loads(out.read_text())
+    result["latency"] = json.loads(timed.read_text())["latency"]
     graph.probe.spin_for(0.5)                  # the last counts
     bad_counted = {name: _counted(graph, name) - bad_before[name] for name in bad_before}
     sources = [d["source"] for d in graph.decisions_since(started)]

@@ -1,7 +1,9 @@
-"""A load process: floods ``link`` at a fixed rate and times how fast poses are answered.
+"""A load process: floods ``link`` at a fixed rate, or times how fast poses are answered.
 
-Run as its own process (``python link_flood.py --namespace /ns --out result.json ...``) so that
-the answers are timed by a process that does nothing else heavy. It
+Run as a process of its own (``python link_flood.py --namespace /ns --out result.json ...``);
+run it twice, once to flood and once (``--rate-hz 0 --time-answers``) to time, so that the
+answers are timed by a process that does nothing else. From its first pose on, for
+``--duration-s`` seconds, it
 
 * publishes ``link`` samples at ``--rate-hz`` (catching up when a timer tick is late), each
   stamped at the newest pose heard: the pose's own stamp for the first sample after a pose
@@ -9,8 +11,8 @@ the answers are timed by a process that does nothing else heavy. It
   1, 2, ... ns (samples of no pose: they wait in the bounded pairing windows and are
   dropped). The SNR is the radio model's measurement at the pose's position, as the
   simulator's; every ``--bad-every``-th sample has a NaN SNR, to be refused and counted;
-* records, on the steady clock, when each pose and each answer to it (the two proposals
-  and the setpoint, which carry the pose's stamp) arrive;
+* with ``--time-answers``, records on the steady clock when each pose and each answer to it
+  (the two proposals and the setpoint, which carry the pose's stamp) arrive;
 * writes the counts, the achieved rate and the answer latencies (p50, p99, max) as JSON.
 """
 
@@ -19,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 import time
 from collections import OrderedDict
 from pathlib import Path
@@ -62,12 +65,16 @@ class LinkFlood(Node):
         self.latencies_s: dict[str, list[float]] = {name: [] for name in ANSWERS}
         self.link_pub = self.create_publisher(JointState, "link", SENSOR_QOS)
         self.create_subscription(PoseStamped, "pose", self._on_pose, SENSOR_QOS)
-        for name in ANSWERS:
-            msg_type = PoseStamped if name == "setpoint" else JointState
-            self.create_subscription(msg_type, name, lambda m, n=name: self._answer(n, m), COMMAND_QOS)
-        self.create_timer(TICK_S, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        if args.time_answers:
+            for name in ANSWERS:
+                msg_type = PoseStamped if name == "setpoint" else JointState
+                self.create_subscription(msg_type, name, lambda m, n=name: self._answer(n, m), COMMAND_QOS)
+        if self.rate_hz > 0:
+            self.create_timer(TICK_S, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _on_pose(self, msg: PoseStamped) -> None:
+        if self.started_s is None:
+            self.started_s = time.monotonic()
         stamp_ns = stamp_to_ns(msg.header.stamp)
         self.pose_times[stamp_ns] = time.monotonic()
         while len(self.pose_times) > KEPT_POSES:
@@ -83,12 +90,10 @@ class LinkFlood(Node):
         if self.pose is None:
             return
         now_s = time.monotonic()
-        if self.started_s is None:
-            self.started_s = now_s
         if self._last_tick_s is not None:
             self.max_gap_s = max(self.max_gap_s, now_s - self._last_tick_s)
         self._last_tick_s = now_s
-        due = int((now_s - self.started_s) * self.rate_hz) + 1 - self.sent
+        due = int((now_s - (self.started_s or now_s)) * self.rate_hz) + 1 - self.sent
         for _ in range(min(due, MAX_BURST)):
             stamp_ns, position = self.pose
             snr_db, rsrp_dbm = measure(self.radio_map, position, self.rng)
@@ -113,12 +118,22 @@ class LinkFlood(Node):
                 "poses_seen": len(self.pose_times), "latency": latencies}
 
 
+def command(namespace: str, scenario: str, world: dict[str, object], rate_hz: float, duration_s: float,
+            bad_every: int, out: Path, time_answers: bool = False) -> list[str]:
+    """The argv that runs this script with these options."""
+    argv = [sys.executable, __file__, "--namespace", namespace, "--scenario", scenario,
+            "--world", json.dumps(world), "--rate-hz", str(rate_hz), "--duration-s", str(duration_s),
+            "--bad-every", str(bad_every), "--out", str(out)]
+    return argv + (["--time-answers"] if time_answers else [])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--namespace", required=True)
     parser.add_argument("--scenario", required=True, help="scenario name or file (world and radio)")
     parser.add_argument("--world", default="{}", help="JSON object of world.* overrides")
-    parser.add_argument("--rate-hz", type=float, default=1000.0)
+    parser.add_argument("--rate-hz", type=float, default=1000.0, help="0: no flood")
+    parser.add_argument("--time-answers", action="store_true", help="time the answers to each pose")
     parser.add_argument("--duration-s", type=float, default=60.0, help="from the first pose heard")
     parser.add_argument("--bad-every", type=int, default=100)
     parser.add_argument("--seed", type=int, default=0)

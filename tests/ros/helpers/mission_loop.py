@@ -34,8 +34,8 @@ def node_stats(graph: FlightGraph, names: Sequence[str]) -> dict[str, dict[str, 
 
 
 def growth(values: Sequence[float]) -> float:
-    """Largest value after the first, relative to the first (0.05 = 5 % more)."""
-    return max(values[1:]) / values[0] - 1.0
+    """Largest value after the first, relative to the first (0.05 = 5 % more; 0 for one value)."""
+    return max(values[1:]) / values[0] - 1.0 if len(values) > 1 else 0.0
 
 
 class MissionLoop:
