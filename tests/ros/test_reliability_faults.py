@@ -25,7 +25,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import time
 from collections.abc import Iterator
 from itertools import count
 from pathlib import Path
@@ -105,13 +104,15 @@ def test_arbiter_first_then_agents_then_simulator(ros_context: None, tmp_path: P
         agents_started = {name: graph.start(name) for name in ("coverage_agent", "strategic_agent")}
         for name, started in agents_started.items():
             wait_started(graph, name, started)
-        for name in ("strategic_agent", "coverage_agent"):
-            graph.wait_status(name, lambda s: s["state"] == "ready", START_TIMEOUT_S, "the goal's table")
         started = graph.start("uav_sim", {"sim.speed_factor": FAST_SPEED_FACTOR})
+        # The goal reached the agents through goal/current only: the probe sent it once, before.
+        graph.wait_status("strategic_agent", lambda s: json.loads(s["goal"]) == list(FAR_GOAL),
+                          START_TIMEOUT_S, "the goal")
+        graph.wait_for(lambda: f"goal table for {list(FAR_GOAL)} ready" in graph.output("coverage_agent"),
+                       START_TIMEOUT_S, "the coverage goal table")
         final = graph.wait_status("arbiter", lambda s: s["state"] != "flying", START_TIMEOUT_S,
                                   "the end of the flight", since_s=started)
         assert final.msg["state"] == "arrived", final.msg
-        # Both agents took part: the goal reached them through goal/current only.
         assert any(d["source"] in COMBINED_SOURCES for d in graph.decisions_since(started))
     finally:
         graph.stop()
@@ -213,8 +214,7 @@ def test_killed_strategic_agent_makes_the_arbiter_hold_until_it_is_back(graph: F
 
 
 def test_killed_simulator_stops_the_commands_and_nothing_else_fails(graph: FlightGraph) -> None:
-    started = time.monotonic()
-    graph.wait_for(lambda: bool(graph.decisions_since(started)), TIMEOUT_S, "the flight under way")
+    fly_towards(graph, FAR_GOAL)
     killed = graph.kill("uav_sim")
     detected = graph.wait_status("arbiter", lambda s: "vehicle silent" in s["degraded"], TIMEOUT_S,
                                  "vehicle silent", since_s=killed)
