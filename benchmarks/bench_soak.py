@@ -250,13 +250,16 @@ def faults(rounds: int, log_dir: Path) -> dict[str, Any]:
     }
     try:
         graph.start_up(NODES, START_TIMEOUT_S)
-        for index in range(rounds):
+        kills = 0
+        for _ in range(rounds):
             for who, name, mode, text in (
                 ("coverage", "coverage_agent", "strategic-only", "coverage agent"),
                 ("strategic", "strategic_agent", "holding", "strategic agent"),
                 ("sim", "uav_sim", "holding", "vehicle"),
             ):
-                sent = graph.send_goal(WORLD.grid.cell_center_m(FAULT_GOALS[index % 2]).tolist())
+                # A new goal each time, so that the UAV is never at it already.
+                sent = graph.send_goal(WORLD.grid.cell_center_m(FAULT_GOALS[kills % 2]).tolist())
+                kills += 1
                 graph.wait_for(lambda s=sent: len(graph.decisions_since(s)) >= 3, MISSION_TIMEOUT_S,
                                "decisions")
                 killed = graph.kill(name)
