@@ -140,6 +140,9 @@ def test_an_accepted_goal_gets_a_table_then_a_proposal_per_pose_and_a_planned_pa
     view.send_goal(list(goal))
     status = view.wait_status("strategic_agent", lambda s: s.get("state") == "ready", TIMEOUT_S, "the table")
     assert json.loads(status["goal"]) == list(goal_cell) and status["table_source"] == "trained"
+    # The coverage agent trains its own goal table meanwhile and pauses its proposals until
+    # then: wait for it too, or the poses below may go unanswered.
+    view.wait_status("coverage_agent", lambda s: s.get("state") == "ready", TIMEOUT_S, "the goal table")
     takeoff = world.grid.cell_center_m(world.takeoff_cell)
     stamps = [ns_to_stamp(1_000_000_000 + i) for i in range(3)]
     for stamp in stamps:
