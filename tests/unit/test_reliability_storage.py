@@ -17,9 +17,11 @@ from __future__ import annotations
 import errno
 import fcntl
 import os
+import queue
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -91,9 +93,22 @@ class WriterServer:
             [sys.executable, "-c", WRITER_SERVER, str(directory), KIND, KEY, WORLD, str(STATES)],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
         )
+        # Lines are read on a thread so that every wait below has a deadline: the test must
+        # never hang the suite, whatever the server does.
+        self._lines: queue.Queue[str] = queue.Queue()
+        threading.Thread(target=self._read, daemon=True).start()
 
-    def _line(self) -> list[str]:
-        line = self.process.stdout.readline()
+    def _read(self) -> None:
+        for line in self.process.stdout:
+            self._lines.put(line)
+        self._lines.put("")
+
+    def _line(self) -> list[str] | None:
+        """The next line of the server, or None if none came within START_TIMEOUT_S."""
+        try:
+            line = self._lines.get(timeout=START_TIMEOUT_S)
+        except queue.Empty:
+            return None
         assert line, f"writer server died with code {self.process.wait()}"
         return line.split()
 
@@ -108,7 +123,10 @@ class WriterServer:
         saved: list[int] = []
         pid: int | None = None
         while pid is None or not saved:  # "pid" and the first "saved" come in either order
-            word, value = self._line()
+            line = self._line()
+            assert line is not None, "the writer reported neither its pid nor a save in time"
+            word, value = line
+            assert word in ("pid", "saved"), f"unexpected {line} before the kill"
             if word == "pid":
                 pid = int(value)
             else:
@@ -120,7 +138,13 @@ class WriterServer:
                 pass
         os.kill(pid, signal.SIGKILL)
         while True:
-            word, value = self._line()
+            line = self._line()
+            if line is None:
+                # No "ended" line in time: the writer must at least be gone.
+                with pytest.raises(ProcessLookupError):
+                    os.kill(pid, 0)
+                return saved[-1]
+            word, value = line
             if word == "ended":
                 assert int(value) == -signal.SIGKILL
                 return saved[-1]
