@@ -221,9 +221,12 @@ def test_speed_factor_scales_sim_time(ros_context: None, sim_process: NodeProces
         assert probe.set_parameters(NODE, {"sim.speed_factor": 10.0})[0].successful
     finally:
         probe.close()
-    # Loose bounds: the 200 Hz tick timer may lag on a loaded machine, it never runs ahead.
+    # The sim is lockstep (a fixed sim step per tick), so a tick timer that lags on a loaded
+    # machine slows sim time and never speeds it up. Factor 1 (10 ticks/s) is easy to keep;
+    # factor 20 asks for 200 ticks/s, which a CI machine with both cores busy has been seen to
+    # reach only 5.5x of: the bound checks that the factor acts, not how fast the machine is.
     assert 0.8 < slow < 1.2
-    assert fast > 10.0 * slow
+    assert fast > 3.0 * slow
 
 
 @pytest.mark.parametrize(

@@ -15,7 +15,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import rclpy
-from rclpy.executors import Executor, ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.logging import get_logger
 from rclpy.node import Node
 from sar_core.errors import ConfigError
@@ -27,12 +27,14 @@ EXIT_BAD_PARAMETER = 2
 def run_node(
     node_class: Callable[[], Node],
     args: list[str] | None = None,
-    executor_factory: Callable[[], Executor] = MultiThreadedExecutor,
+    executor_factory: Callable[[], Executor] = SingleThreadedExecutor,
 ) -> int:
     """Run ``node_class()`` until shutdown and return the process exit code.
 
     ``node_class`` may set a ``NODE_NAME`` attribute, used to name the logger when the node
-    cannot be built.
+    cannot be built. The default executor is single-threaded: every node keeps its callbacks
+    short and runs long work (training, MAVLink I/O) on threads of its own, and rclpy's
+    MultiThreadedExecutor costs more CPU per callback and can hang at shutdown.
     """
     rclpy.init(args=args)
     node: Node | None = None
