@@ -7,18 +7,23 @@ Latency, in flight (the figure of record): the four nodes of a mission run as th
 processes (from the colcon install, as ``sar-uav mission`` starts them, at the default speed
 factor); this script listens to ``pose`` and ``setpoint`` and, on one monotonic clock, times
 how long after the pose that a decision answers (the arbiter stamps each setpoint with that
-pose's stamp) the setpoint arrives: pose -> both agents' proposals -> pairing and decision ->
-setpoint, three DDS hops and three nodes' callbacks, while the agents also answer every other
-pose of the flight. It flies goal after goal (far corner, take-off, ...) until N decisions;
-the first decision of each flight, which waits for the goal's tables, is left out.
+pose's stamp) the setpoint arrives. The agents propose when the UAV enters a cell
+(``sar_ros.proposal_gate``), several poses before it reaches the cell's centre, so at the
+decision point the arbiter usually holds both proposals already: pose -> arbiter -> setpoint,
+one DDS hop after the pose and one node's callback; when a proposal is late, the decision
+waits for it and the figure shows that too. It flies goal after goal (far corner, take-off,
+...) until N decisions; the first decision of each flight, which waits for the goal's
+tables, is left out.
 
 ``--back-to-back`` (a stress figure): without uav_sim; this script is the vehicle, jumps to each
-setpoint and reports the pose there at once, so each decision also waits for the previous
-one's publications (paths, status) to finish.
+setpoint and reports the pose there at once: every pose is in a new cell, so each decision
+waits for the round trip pose -> both agents' proposals -> arbiter -> setpoint, and for the
+previous one's publications (paths, status) to finish.
 
-Baseline: the same round trip through two trivial relay processes (pose -> relay -> relay ->
-setpoint, the same three hops, callbacks that only copy the message), run first: the floor that
-rclpy, Fast DDS and the machine's load set at the time. Target: p99 < 10 ms.
+Baselines, run first: the same round trips through trivial relay processes whose callbacks
+only copy the message, pose -> relay -> setpoint (the in-flight path) and pose -> relay ->
+relay -> setpoint (the back-to-back path): the floor that rclpy, Fast DDS and the machine's
+load set at the time. Target: p99 < 10 ms.
 
 Mission: ``sar-uav mission --scenario NAME`` at the default speed factor, its wall times as the
 mission report gives them.
@@ -252,12 +257,13 @@ def measure_back_to_back(scenario_name: str, decisions: int, log_dir: Path) -> n
     return np.asarray(vehicle.latencies_s)
 
 
-def measure_baseline(decisions: int, log_dir: Path) -> np.ndarray:
-    """Round trips pose -> relay_a -> relay_b -> setpoint, in seconds."""
-    namespace = NAMESPACE + "_relay"
+def measure_baseline(decisions: int, log_dir: Path, relays: int) -> np.ndarray:
+    """Round trips pose -> relay_1 -> ... -> relay_<relays> -> setpoint, in seconds."""
+    namespace = f"{NAMESPACE}_relay{relays}"
+    topics = ["pose", *(f"relayed_{i}" for i in range(1, relays)), "setpoint"]
     commands = {
-        "relay_a": [sys.executable, "-c", RELAY, "relay_a", namespace, "pose", "relayed"],
-        "relay_b": [sys.executable, "-c", RELAY, "relay_b", namespace, "relayed", "setpoint"],
+        f"relay_{i}": [sys.executable, "-c", RELAY, f"relay_{i}", namespace, topics[i - 1], topics[i]]
+        for i in range(1, relays + 1)
     }
     group = NodeGroup(commands, log_dir)
     group.start()
@@ -342,9 +348,10 @@ def main() -> None:
     parser.add_argument("--skip-mission", action="store_true")
     args = parser.parse_args()
     print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} (1 min)")
-    with tempfile.TemporaryDirectory() as log_dir:
-        baseline = measure_baseline(args.decisions, Path(log_dir))
-    print_latency("baseline: two relay processes, pose -> relay -> relay -> setpoint", baseline)
+    for relays, path in ((1, "pose -> relay -> setpoint"), (2, "pose -> relay -> relay -> setpoint")):
+        with tempfile.TemporaryDirectory() as log_dir:
+            baseline = measure_baseline(args.decisions, Path(log_dir), relays)
+        print_latency(f"baseline: {relays} relay process(es), {path}", baseline)
     with tempfile.TemporaryDirectory() as log_dir:
         latencies = measure_in_flight(args.scenario, args.decisions, Path(log_dir))
     p99 = print_latency(f"decision latency in flight, pose -> setpoint over DDS, {args.scenario}", latencies)

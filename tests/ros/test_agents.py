@@ -34,6 +34,9 @@ START_TIMEOUT_S = 30.0
 TIMEOUT_S = 10.0
 ACTIONS = ["+x", "-x", "+y", "-y", "+z", "-z"]
 # Room for the latched status of every node (one sample per publisher reaches a late joiner).
+# No repeats of a proposal while the UAV stays in a cell: which poses get one is then exact.
+NO_REPEAT = {"proposal.repeat_period_s": 60.0}
+PARAMETERS = {"strategic_agent": NO_REPEAT, "coverage_agent": NO_REPEAT}
 STATUS_QOS = QoSProfile(depth=16, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
@@ -47,7 +50,8 @@ def world():  # noqa: ANN201
 def nodes(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, NodeProcess]]:
     log_dir = tmp_path_factory.mktemp("agents")
     started = {
-        name: start_node(package, name, log_dir, scenario=SCENARIO, namespace=NS)
+        name: start_node(package, name, log_dir, scenario=SCENARIO, namespace=NS,
+                         parameters=PARAMETERS.get(name, {}))
         for package, name in (("sar_planner", "strategic_agent"), ("sar_arbiter", "arbiter"),
                               ("sar_coverage", "coverage_agent"))
     }
@@ -133,7 +137,9 @@ def test_bad_goals_are_refused_with_a_reason_in_the_status(view: View, world, ca
     assert "goal refused" in view.nodes["strategic_agent"].output()
 
 
-def test_an_accepted_goal_gets_a_table_then_a_proposal_per_pose_and_a_planned_path(view: View, world) -> None:  # noqa: ANN001
+def test_an_accepted_goal_gets_a_table_then_a_proposal_per_cell_entered_and_a_planned_path(
+    view: View, world,  # noqa: ANN001
+) -> None:
     cells = np.argwhere(reachable_mask(world))
     goal_cell = tuple(int(v) for v in cells[np.argmin(np.abs(cells - np.array([40, 40, 6])).sum(axis=1))])
     goal = world.grid.cell_center_m(goal_cell)
@@ -143,21 +149,31 @@ def test_an_accepted_goal_gets_a_table_then_a_proposal_per_pose_and_a_planned_pa
     # The coverage agent trains its own goal table meanwhile and pauses its proposals until
     # then: wait for it too, or the poses below may go unanswered.
     view.wait_status("coverage_agent", lambda s: s.get("state") == "ready", TIMEOUT_S, "the goal table")
-    takeoff = world.grid.cell_center_m(world.takeoff_cell)
-    stamps = [ns_to_stamp(1_000_000_000 + i) for i in range(3)]
-    for stamp in stamps:
-        view.pose_pub.publish(encode_pose(stamp, takeoff))
-    view.probe.wait_for(lambda: len(view.strategic) >= 3 and len(view.coverage) >= 3, TIMEOUT_S, "proposals")
-    for msgs in (view.strategic, view.coverage):
-        proposals = [decode_proposal(m, ACTIONS) for m in msgs[-3:]]
-        assert sorted(p.stamp_ns for p in proposals) == [1_000_000_000, 1_000_000_001, 1_000_000_002]
-        assert all(m.header.frame_id == "map" and list(m.velocity) == [] for m in msgs[-3:])
+    takeoff = world.takeoff_cell
+    neighbour = next(c for c in ((takeoff[0] + 1, *takeoff[1:]), (takeoff[0] - 1, *takeoff[1:]))
+                     if not world.occupied[c])
+    # Three poses at take-off, two in the next cell, one back at take-off (a new visit).
+    visits = [takeoff] * 3 + [neighbour] * 2 + [takeoff]
+    before = len(view.strategic), len(view.coverage)
+    for i, cell in enumerate(visits):
+        view.pose_pub.publish(encode_pose(ns_to_stamp(1_000_000_000 + i), world.grid.cell_center_m(cell)))
+        view.probe.spin_for(0.05)            # best effort, depth 5: no burst
+    first_of_visit = [1_000_000_000, 1_000_000_003, 1_000_000_005]
+    view.probe.wait_for(lambda: len(view.strategic) >= before[0] + 3 and len(view.coverage) >= before[1] + 3,
+                        TIMEOUT_S, "proposals")
+    view.probe.spin_for(0.5)                 # no more than one per visit
+    for msgs in (view.strategic[before[0]:], view.coverage[before[1]:]):
+        proposals = [decode_proposal(m, ACTIONS) for m in msgs]
+        assert [p.stamp_ns for p in proposals] == first_of_visit
+        assert [p.cell for p in proposals] == [takeoff, neighbour, takeoff]
+        assert all(p.goal == goal_cell for p in proposals)
+        assert all(m.header.frame_id == "map" for m in msgs)
         # The proposed action is a best one of the row it carries.
         assert all(p.q_values[p.action] == p.q_values.max() for p in proposals)
     view.probe.wait_for(lambda: bool(view.planned), TIMEOUT_S, "planned path")
     path = view.planned[-1]
     first, last = path.poses[0].pose.position, path.poses[-1].pose.position
-    assert np.allclose([first.x, first.y, first.z], takeoff)
+    assert np.allclose([first.x, first.y, first.z], world.grid.cell_center_m(takeoff))
     assert np.allclose([last.x, last.y, last.z], goal)
 
 

@@ -305,8 +305,11 @@ def _publish_counted(graph: Graph, messages: list[tuple[Any, Any]]) -> None:
         graph.probe.wait_for(counted, TIMEOUT_S, f"bad message {index} counted")
 
 
-def _proposal(stamp_ns: int, q: list[float], action: int) -> JointState:
-    return encode_proposal(ns_to_stamp(stamp_ns), NAMES, q, action)
+def _proposal(
+    stamp_ns: int, q: list[float], action: int, cell: tuple[int, int, int] | None = None
+) -> JointState:
+    """A proposal for ``cell`` (default: take-off) in the flight to ``GOAL``."""
+    return encode_proposal(ns_to_stamp(stamp_ns), NAMES, q, action, cell or WORLD.takeoff_cell, GOAL)
 
 
 def test_bad_proposals_are_counted_by_the_arbiter(graph: Graph) -> None:
@@ -321,7 +324,11 @@ def test_bad_proposals_are_counted_by_the_arbiter(graph: Graph) -> None:
     two_efforts.effort = [1.0, 1.0, 0.0, 0.0, 0.0, 0.0]
     other_frame = _proposal(5, [0.0] * 6, 0)
     other_frame.header.frame_id = "odom"
-    bad += [wrong_names, two_efforts, other_frame]
+    no_state = _proposal(5, [0.0] * 6, 0)
+    no_state.velocity = []
+    off_grid = _proposal(5, [0.0] * 6, 0)
+    off_grid.velocity = [float(WORLD.grid.shape[0]), 0.0, 1.0, *map(float, GOAL)]
+    bad += [wrong_names, two_efforts, other_frame, no_state, off_grid]
     _publish_counted(graph, [
         (graph.proposal_pubs["strategic" if index % 2 else "coverage"], msg) for index, msg in enumerate(bad)
     ])
@@ -344,10 +351,9 @@ def _adversarial_row(cell: tuple[int, int, int], rng: np.random.Generator) -> tu
 
 
 def _decide_once(graph: Graph, cell: tuple[int, int, int], rng: np.random.Generator, count: int) -> bool:
-    """Pose at ``cell``, then both proposals for its stamp; True once setpoint ``count`` came.
+    """Pose at ``cell``, then both proposals for it; True once setpoint ``count`` came.
 
-    The pose is best effort and the proposals reliable, so a proposal can overtake its pose
-    (the arbiter then ignores it): the round is repeated with a fresh stamp.
+    The pose is best effort and may be lost: the round is repeated with a fresh stamp.
     """
     for _ in range(DECISION_TRIES):
         stamp_ns = graph.next_stamp()
@@ -355,7 +361,7 @@ def _decide_once(graph: Graph, cell: tuple[int, int, int], rng: np.random.Genera
         graph.probe.spin_for(0.05)
         for source in ("strategic", "coverage"):
             q, action = _adversarial_row(cell, rng)
-            graph.proposal_pubs[source].publish(_proposal(stamp_ns, q, action))
+            graph.proposal_pubs[source].publish(_proposal(stamp_ns, q, action, cell))
         try:
             graph.probe.wait_for(lambda: len(graph.setpoints) >= count, DECISION_WAIT_S, "a setpoint")
             return True

@@ -33,7 +33,6 @@ import pytest
 from helpers import Probe
 from helpers.flight_graph import SMALL_WORLD, FlightGraph, small_world
 from sar_core.reachability import reachable_mask
-from sar_ros.encoding import stamp_to_ns
 
 SCENARIO = "900mhz-5pct"
 COMMON = {**SMALL_WORLD, "use_sim_time": True}
@@ -195,10 +194,13 @@ def test_killed_strategic_agent_makes_the_arbiter_hold_until_it_is_back(graph: F
     )
     assert silence_s(detected.msg["degraded"], "strategic agent") < DETECTION_BOUND_S
     graph.probe.spin_for(HOLD_WINDOW_S)
-    # Never toward the unknown: every setpoint since the kill answers a pose the strategic
-    # agent answered before it died, and none came once the arbiter noticed.
-    answered = graph.proposal_stamps("strategic")
-    assert all(stamp_to_ns(r.msg.header.stamp) in answered for r in graph.setpoints_since(killed))
+    # Never toward the unknown: every decision since the kill is made in a cell the strategic
+    # agent had answered before it died (at or before the decision's pose), and none came once
+    # the arbiter noticed.
+    answered = graph.answered_cells("strategic", killed)
+    for decision in graph.decisions_since(killed):
+        stamp_ns = round(decision["stamp"] * 1e9)
+        assert any(cell == tuple(decision["cell"]) and at <= stamp_ns for at, cell in answered), decision
     assert graph.setpoints_since(detected.time_s) == []
     assert graph.status("arbiter")["decision_mode"] == "holding"
     assert "holding: strategic agent silent for" in graph.output("arbiter")

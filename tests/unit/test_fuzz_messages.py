@@ -126,10 +126,14 @@ def test_any_link_message_gives_a_finite_sample_or_a_reason(name, position, fram
     | st.lists(any_float | st.floats(-10.0, 10.0), min_size=5, max_size=7),
     effort=st.integers(0, 5).map(lambda a: [float(i == a) for i in range(6)])
     | st.lists(st.sampled_from([0.0, 1.0, 0.5, math.nan]), min_size=5, max_size=7),
+    velocity=st.lists(st.integers(0, 200).map(float), min_size=6, max_size=6)
+    | st.lists(any_float | st.integers(-2, 200).map(float), max_size=7),
     frame_id=frames,
 )
-def test_any_proposal_message_gives_a_usable_proposal_or_a_reason(name, position, effort, frame_id) -> None:
-    msg = JointState(name=name, position=position, effort=effort)
+def test_any_proposal_message_gives_a_usable_proposal_or_a_reason(
+    name, position, effort, velocity, frame_id
+) -> None:
+    msg = JointState(name=name, position=position, effort=effort, velocity=velocity)
     msg.header.frame_id = frame_id
     try:
         proposal = decode_proposal(msg, NAMES)
@@ -139,6 +143,8 @@ def test_any_proposal_message_gives_a_usable_proposal_or_a_reason(name, position
     assert proposal.action_names == NAMES
     assert np.all(np.isfinite(proposal.q_values)) and proposal.q_values.shape == (6,)
     assert 0 <= proposal.action < 6
+    state = (*proposal.cell, *proposal.goal)
+    assert all(isinstance(v, int) and v >= 0 for v in state) and list(map(float, state)) == velocity
 
 
 # 10 x 10 x 3 cells at 30 % obstacle density: many cells have blocked neighbours.

@@ -150,14 +150,14 @@ def test_link_with_missing_duplicated_or_extra_values_is_refused() -> None:
 def test_proposal_with_a_non_finite_q_value_is_refused(bad: float) -> None:
     # The decision rule refuses non-finite rows with a ConfigError; in a node callback that
     # would be an uncaught exception, so the decoder must refuse them first.
-    msg = encode_proposal(ns_to_stamp(3), NAMES, [0.0] * 6, 1)
+    msg = encode_proposal(ns_to_stamp(3), NAMES, [0.0] * 6, 1, (0, 0, 1), (5, 5, 1))
     msg.position = [0.0, bad, 0.0, 0.0, 0.0, 0.0]
     with pytest.raises(ConfigError, match="^position: .*finite Q-values"):
         decode_proposal(msg, NAMES)
 
 
 def test_proposal_in_another_frame_is_refused() -> None:
-    msg = encode_proposal(ns_to_stamp(3), NAMES, [0.0] * 6, 1)
+    msg = encode_proposal(ns_to_stamp(3), NAMES, [0.0] * 6, 1, (0, 0, 1), (5, 5, 1))
     msg.header.frame_id = "odom"
     with pytest.raises(ConfigError, match="^header.frame_id: got 'odom'"):
         decode_proposal(msg, NAMES)

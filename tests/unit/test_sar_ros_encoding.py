@@ -65,14 +65,18 @@ def test_link_refuses_missing_or_nan_values() -> None:
         decode_link(encode_link(ns_to_stamp(0), math.nan, -80.0))
 
 
+CELL, GOAL = (1, 2, 3), (4, 5, 6)
+
+
 def test_proposal_round_trip() -> None:
     q = [0.5, -1.0, 2.0, 0.0, 1.0, -3.0]
-    msg = encode_proposal(ns_to_stamp(7), NAMES, q, 2)
+    msg = encode_proposal(ns_to_stamp(7), NAMES, q, 2, (3, 4, 5), (90, 91, 9))
     assert list(msg.effort) == [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
-    assert list(msg.velocity) == []
+    assert list(msg.velocity) == [3.0, 4.0, 5.0, 90.0, 91.0, 9.0]
     proposal = decode_proposal(msg, NAMES)
     assert proposal.stamp_ns == 7
     assert proposal.action == 2
+    assert (proposal.cell, proposal.goal) == ((3, 4, 5), (90, 91, 9))
     assert proposal.action_names == NAMES
     np.testing.assert_array_equal(proposal.q_values, q)
 
@@ -83,25 +87,40 @@ def test_proposal_round_trip() -> None:
 )
 def test_encode_proposal_refuses_bad_input(q: list[float], action: int, field: str) -> None:
     with pytest.raises(ConfigError, match=f"^{field}: "):
-        encode_proposal(ns_to_stamp(0), NAMES, q, action)
+        encode_proposal(ns_to_stamp(0), NAMES, q, action, CELL, GOAL)
+
+
+@pytest.mark.parametrize(("cell", "goal", "field"), [
+    ((1, 2), GOAL, "cell"), ((1, 2, -1), GOAL, "cell"),
+    (CELL, (1.5, 2, 3), "goal"), (CELL, (1, 2, 3, 4), "goal"),
+])
+def test_encode_proposal_refuses_a_bad_state(cell: tuple, goal: tuple, field: str) -> None:
+    with pytest.raises(ConfigError, match=f"^{field}: "):
+        encode_proposal(ns_to_stamp(0), NAMES, [0.0] * 6, 0, cell, goal)
 
 
 def test_decode_proposal_refuses_bad_messages() -> None:
-    good = encode_proposal(ns_to_stamp(0), NAMES, [0.0] * 6, 1)
+    good = encode_proposal(ns_to_stamp(0), NAMES, [0.0] * 6, 1, CELL, GOAL)
     with pytest.raises(ConfigError, match="^name: "):
         decode_proposal(good, NAMES[::-1])
-    two_efforts = encode_proposal(ns_to_stamp(0), NAMES, [0.0] * 6, 1)
+    two_efforts = encode_proposal(ns_to_stamp(0), NAMES, [0.0] * 6, 1, CELL, GOAL)
     two_efforts.effort = [1.0, 1.0, 0.0, 0.0, 0.0, 0.0]
     with pytest.raises(ConfigError, match="^effort: "):
         decode_proposal(two_efforts)
-    no_effort = encode_proposal(ns_to_stamp(0), NAMES, [0.0] * 6, 1)
+    no_effort = encode_proposal(ns_to_stamp(0), NAMES, [0.0] * 6, 1, CELL, GOAL)
     no_effort.effort = []
     with pytest.raises(ConfigError, match="^effort: "):
         decode_proposal(no_effort)
-    nan_q = encode_proposal(ns_to_stamp(0), NAMES, [0.0] * 6, 1)
+    nan_q = encode_proposal(ns_to_stamp(0), NAMES, [0.0] * 6, 1, CELL, GOAL)
     nan_q.position = [math.nan] + [0.0] * 5
     with pytest.raises(ConfigError, match="^position: "):
         decode_proposal(nan_q)
+    for velocity in ([], [1.0, 2.0, 3.0], [1.0, 2.0, 3.0, 4.0, 5.0, 6.5], [1.0, 2.0, 3.0, 4.0, 5.0, -6.0],
+                     [1.0, 2.0, 3.0, 4.0, 5.0, math.nan]):
+        bad_state = encode_proposal(ns_to_stamp(0), NAMES, [0.0] * 6, 1, CELL, GOAL)
+        bad_state.velocity = velocity
+        with pytest.raises(ConfigError, match="^velocity: .*six whole numbers"):
+            decode_proposal(bad_state)
 
 
 def test_pose_round_trip_and_odometry() -> None:

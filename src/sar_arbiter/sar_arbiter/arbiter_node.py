@@ -12,8 +12,10 @@ Flow of one flight:
    replaces the current one, also during a flight.
 2. Each pose is checked for a crash (occupied cell) and arrival (goal cell).
 3. When the UAV is at its current setpoint (or has none yet), the pose is a decision point:
-   the arbiter waits for the strategic and the coverage proposal that carry that pose's stamp,
-   then applies ``sar_arbiter.decision.decide`` (``arbiter.mode`` paper or safe).
+   the arbiter takes each agent's proposal for the state the UAV is in (the cell of this
+   visit and the goal, ``sar_arbiter.visits``; the agents propose when the UAV enters a
+   cell, so the proposals are usually there already), waits for them if not, and applies
+   ``sar_arbiter.decision.decide`` (``arbiter.mode`` paper or safe).
 4. ``FlightArbiter`` adds the facts of the flight (blocked moves, exact moves to the goal,
    revisits, detour budget) and a guard that holds in both modes: a setpoint never leaves the
    region or enters a known obstacle. If the chosen move would, the best allowed strategic
@@ -25,8 +27,9 @@ Faults (``sar_arbiter.liveness``; deadlines on the steady wall clock, checked by
 they hold when sim time stops with the simulator):
 
 * a pose that waits more than ``arbiter.proposal_timeout_s`` for the coverage agent's
-  proposal makes the arbiter decide on the strategic proposal alone (``fallback``) until the
-  coverage agent answers again; for the strategic agent's, it holds: no setpoint at all;
+  proposal of its cell visit makes the arbiter decide on the strategic proposal alone
+  (``fallback``) until the coverage agent answers again; for the strategic agent's, it
+  holds: no setpoint at all;
 * no valid new pose for ``arbiter.vehicle_timeout_s``: no decision (a late proposal of an
   old pose is not flown); the first fresh pose is decided from where the vehicle is;
 * each change is logged and shown in ``status`` (``decision_mode``, ``degraded``);
@@ -41,14 +44,12 @@ from __future__ import annotations
 import json
 import math
 import time
-from collections import OrderedDict
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from rclpy.clock import Clock, ClockType, TimeJump
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from sar_core.errors import ConfigError
 from sar_core.grid import Cell
@@ -78,9 +79,10 @@ from visualization_msgs.msg import MarkerArray
 
 from sar_arbiter.decision import ArbiterConfig
 from sar_arbiter.flight_arbiter import FlightArbiter
-from sar_arbiter.liveness import COVERAGE, STRATEGIC, DecisionMode, InputsState, InputWatch
+from sar_arbiter.liveness import AGENTS, COVERAGE, STRATEGIC, DecisionMode, InputsState, InputWatch
 from sar_arbiter.markers import world_markers
 from sar_arbiter.mission_tracker import MissionConfig, Outcome
+from sar_arbiter.visits import ProposalBook
 from sar_ros import topics
 
 # The input deadlines are checked this many times per (shortest) deadline: a silence is noticed
@@ -117,9 +119,9 @@ class ArbiterNode(Node):
 
         self._setpoint_cell: Cell | None = None
         self._flown_poses: list[PoseStamped] = []
-        # Decision points (pose stamps at the setpoint) -> the proposals received for them.
-        self._pending: OrderedDict[int, dict[str, Proposal]] = OrderedDict()
-        self._pending_cell: dict[int, Cell] = {}
+        self._book: ProposalBook[Proposal] = ProposalBook(AGENTS)
+        # The newest pose at the setpoint not decided yet: (stamp ns, cell).
+        self._decision_point: tuple[int, Cell] | None = None
         self.refused_goals = 0
         self.last_refusal = ""
         self.bad_messages = 0
@@ -187,8 +189,8 @@ class ArbiterNode(Node):
         # The first move of a flight is decided from wherever the UAV is.
         self._setpoint_cell = None
         self._flown_poses = []
-        self._pending.clear()
-        self._pending_cell.clear()
+        self._decision_point = None
+        self._book.start_flight(cell)
         self._goal_pub.publish(msg)
         self.get_logger().info(f"goal accepted: cell {list(cell)}")
         self._publish_status()
@@ -210,12 +212,13 @@ class ArbiterNode(Node):
             silence_s = self._watch.vehicle_silence_s(now_s)
             self.get_logger().info(f"vehicle heard after {silence_s:.1f} s without a pose")
             self._setpoint_cell = None
-        self._watch.pose(stamp_ns, now_s)
-        if self.tracker.outcome is not Outcome.FLYING:
-            return
         position = position_of(msg)
         grid = self.world.grid
         cell = grid.cell_of(position)
+        self._book.pose(stamp_ns, cell)
+        self._watch.pose(now_s, self._book.unanswered())
+        if self.tracker.outcome is not Outcome.FLYING:
+            return
         if self.tracker.observe(cell, stamp_ns).final:
             self._end_flight()
             return
@@ -226,11 +229,8 @@ class ArbiterNode(Node):
             float(np.linalg.norm(position - target)) <= self.tracker.config.reach_tolerance_m
         )
         if at_setpoint:
-            self._pending[stamp_ns] = {}
-            self._pending_cell[stamp_ns] = cell
-            while len(self._pending) > self.tracker.config.pairing_window:
-                old, _ = self._pending.popitem(last=False)
-                self._pending_cell.pop(old, None)
+            self._decision_point = (stamp_ns, cell)
+            self._decide_if_ready()
 
     def _on_link(self, msg: JointState) -> None:
         try:
@@ -246,12 +246,16 @@ class ArbiterNode(Node):
         except ConfigError as error:
             self._count_bad(f"{source}/proposal", error)
             return
-        self._watch.proposal(source, proposal.stamp_ns)
-        slot = self._pending.get(proposal.stamp_ns)
-        if slot is None or self.tracker.outcome is not Outcome.FLYING:
-            return
-        slot[source] = proposal
-        self._decide_if_ready(proposal.stamp_ns)
+        grid = self.world.grid
+        for field, cell in (("cell", proposal.cell), ("goal", proposal.goal)):
+            if not grid.contains_cell(cell):
+                error = ConfigError(f"velocity ({field})", list(cell), f"a cell of the grid {grid.shape}")
+                self._count_bad(f"{source}/proposal", error)
+                return
+        if self._book.add(source, proposal.stamp_ns, proposal.cell, proposal.goal, proposal):
+            self._watch.answered(source)
+            if self.tracker.outcome is Outcome.FLYING:
+                self._decide_if_ready()
 
     def _count_bad(self, topic: str, error: ConfigError | str) -> None:
         self.bad_messages += 1
@@ -266,24 +270,31 @@ class ArbiterNode(Node):
 
     def _check_inputs(self) -> None:
         """Timer: notice a silent input (or its return), log it, show it, act on it."""
+        if self._refresh_inputs():
+            self._publish_status()
+        if self._inputs.mode is DecisionMode.STRATEGIC_ONLY:
+            self._decide_if_ready()
+
+    def _refresh_inputs(self) -> bool:
+        """Take the inputs' state now, and log a change; True if it changed.
+
+        Every status goes through here too, so that a change is logged before any status or
+        decision shows it.
+        """
         state = self._watch.state(time.monotonic())
         previous, self._inputs = self._inputs, state
         if state.vehicle_silent and not previous.vehicle_silent:
-            # A proposal that answers a pose from before the silence is not flown.
-            self._pending.clear()
-            self._pending_cell.clear()
-        if (state.mode, state.silent_agents, state.vehicle_silent) != (
+            # A pose from before the silence is no decision point: the next fresh pose is.
+            self._decision_point = None
+        if (state.mode, state.silent_agents, state.vehicle_silent) == (
             previous.mode, previous.silent_agents, previous.vehicle_silent
         ):
-            if state.mode is DecisionMode.COMBINED:
-                self.get_logger().info("every input heard again: combined decisions")
-            else:
-                self.get_logger().warning(state.reason)
-            self._publish_status()
-        if state.mode is DecisionMode.STRATEGIC_ONLY:
-            for stamp_ns in list(reversed(self._pending)):
-                if self._decide_if_ready(stamp_ns):
-                    break
+            return False
+        if state.mode is DecisionMode.COMBINED:
+            self.get_logger().info("every input heard again: combined decisions")
+        else:
+            self.get_logger().warning(state.reason)
+        return True
 
     def _on_clock_restart(self, jump: TimeJump) -> None:
         """ROS time went backwards: a restarted simulator stamps from 0 again."""
@@ -292,34 +303,37 @@ class ArbiterNode(Node):
             "pose stamps start again"
         )
         self._last_pose_ns = -1
-        self._watch.restart_stamps()
+        self._book.restart_stamps()
         self.tracker.forget_link_samples()
         self._setpoint_cell = None
-        self._pending.clear()
-        self._pending_cell.clear()
+        self._decision_point = None
 
     # --- deciding ------------------------------------------------------------------------
 
-    def _decide_if_ready(self, stamp_ns: int) -> bool:
-        """Decide the decision point ``stamp_ns`` if its inputs allow it now; True if decided."""
-        slot = self._pending[stamp_ns]
-        now_s = time.monotonic()
-        if STRATEGIC not in slot or self._watch.vehicle_silent(now_s):
-            return False
-        if COVERAGE not in slot and not self._watch.agent_silent(COVERAGE, now_s):
-            return False
-        self._decide(stamp_ns, self._pending_cell[stamp_ns], slot)
-        return True
-
-    def _decide(self, stamp_ns: int, cell: Cell, proposals: dict[str, Proposal]) -> None:
+    def _decide_if_ready(self) -> None:
+        """Decide the decision point if the proposals for its state are in (or may be done without)."""
+        point = self._decision_point
+        if point is None or self.tracker.outcome is not Outcome.FLYING:
+            return
+        stamp_ns, cell = point
+        if self._refresh_inputs():
+            self._publish_status()
+        inputs = self._inputs
+        strategic = self._book.answer(STRATEGIC)
+        if self._book.cell != cell or strategic is None or inputs.vehicle_silent:
+            return
         # Without a coverage proposal (the agent is silent) the rule falls back to the strategic one.
-        strategic, coverage = proposals[STRATEGIC], proposals.get(COVERAGE)
+        coverage = self._book.answer(COVERAGE)
+        if coverage is None and COVERAGE not in inputs.silent_agents:
+            return
+        self._decision_point = None
+        self._decide(stamp_ns, cell, strategic, coverage)
+
+    def _decide(self, stamp_ns: int, cell: Cell, strategic: Proposal, coverage: Proposal | None) -> None:
         move = self.flight.choose(
             cell, strategic.q_values, None if coverage is None else coverage.q_values,
             strategic.action, None if coverage is None else coverage.action,
         )
-        self._pending.clear()
-        self._pending_cell.clear()
         outcome = self.flight.record(stamp_ns, cell, move)
         decision = move.decision
         if move.next_cell is None or decision.action is None:
@@ -347,8 +361,7 @@ class ArbiterNode(Node):
 
     def _end_flight(self) -> None:
         self._watch.end_flight()
-        self._pending.clear()
-        self._pending_cell.clear()
+        self._decision_point = None
         summary = self.tracker.summary()
         self.get_logger().info(
             f"flight ended: {summary['state']} ({summary['end_reason']}), {summary['steps']} steps, "
@@ -379,7 +392,8 @@ class ArbiterNode(Node):
             "bad_messages": self.bad_messages,
             "detour_steps_used": self.flight.extra_steps_used,
         })
-        inputs = self._watch.state(time.monotonic())
+        self._refresh_inputs()
+        inputs = self._inputs
         values["decision_mode"] = inputs.mode.value
         values["degraded"] = inputs.reason
         if final:
@@ -398,7 +412,7 @@ class ArbiterNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     # Every callback is short and they share the flight state: one thread.
-    return run_node(ArbiterNode, args, SingleThreadedExecutor)
+    return run_node(ArbiterNode, args)
 
 
 if __name__ == "__main__":

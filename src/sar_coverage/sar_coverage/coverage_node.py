@@ -11,7 +11,10 @@ learns the goal of the flight under way), ``pose`` and ``link``; publishes ``cov
   worker train the goal table (``CoverageAgent.set_goal``, from the UAV's current cell, on the
   current radio-map estimate; with ``coverage.goal_conditioned`` false it only checks the goal).
   No proposal goes out meanwhile (``status`` ``training``), then ``ready``.
-* Every ``pose`` gets a proposal for the pose's cell, stamped with the pose's stamp.
+* Once a goal's table is ready, a ``pose`` gets a proposal for the pose's cell and the goal,
+  stamped with the pose's stamp: the first pose in each cell entered, the first after a new
+  policy version or a goal message, and one per ``proposal.repeat_period_s`` while the UAV
+  stays (``sar_ros.proposal_gate``).
 * Every ``link`` sample is paired with the pose of the same stamp and fed to
   ``CoverageAgent.observe`` (radio-map estimate and reward changes; a fraction of a
   millisecond). With ``online.enabled`` false the agent stays frozen (the baseline).
@@ -24,13 +27,13 @@ learns the goal of the flight under way), ``pose`` and ``link``; publishes ``cov
 from __future__ import annotations
 
 import threading
+import time
 from dataclasses import dataclass
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from rclpy.clock import TimeJump
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from sar_core.actions import action_names
 from sar_core.errors import ConfigError
@@ -53,6 +56,8 @@ from sar_ros.encoding import (
 )
 from sar_ros.node_main import run_node
 from sar_ros.parameters import ConfigParameters, ConfigSection
+from sar_ros.proposal_gate import PREFIX as PROPOSAL_PREFIX
+from sar_ros.proposal_gate import ProposalConfig, ProposalGate
 from sar_ros.qos import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
 from sensor_msgs.msg import JointState
 from std_msgs.msg import UInt32
@@ -101,6 +106,7 @@ class CoverageNode(Node):
             ConfigSection(RadioEstimateConfig, ESTIMATE_PREFIX, read_only=True),
             ConfigSection(StoreConfig, "store.", read_only=True),
             ConfigSection(OnlineConfig, ONLINE_PREFIX),
+            ConfigSection(ProposalConfig, PROPOSAL_PREFIX),
         ])
         self.params.add_listener(self._on_config)
         self.world = build_world(self.params.get(WorldConfig))
@@ -118,6 +124,8 @@ class CoverageNode(Node):
         self._ready = threading.Event()
         self._goal_request: tuple[Cell, Cell | None] | None = None
         self._goal_wanted: Cell | None = None   # the goal of the last request (trained, or training)
+        self._goal_served: Cell | None = None   # the goal whose table answers poses (None: no proposals)
+        self._gate = ProposalGate(self.params.get(ProposalConfig))
         self._last_cell: Cell | None = None
         self._work = threading.Event()
         self._stop = threading.Event()
@@ -151,6 +159,8 @@ class CoverageNode(Node):
         if isinstance(config, OnlineConfig):
             with self._lock:
                 self._pairer = StampPairer(config.pairing_window)
+        elif isinstance(config, ProposalConfig):
+            self._gate.config = config
 
     # --- the worker thread: start-up training, then online refreshes ---------------------
 
@@ -218,6 +228,7 @@ class CoverageNode(Node):
             training = self.agent.set_goal(goal)
         with self._lock:
             if self._goal_request is None:       # a newer goal would train next
+                self._goal_served = goal
                 self._state = "ready"
                 self._ready.set()
         seconds = 0.0 if training is None else training.q_learning_s + training.polish_s
@@ -258,12 +269,15 @@ class CoverageNode(Node):
             goal = goal_cell(self.world, self.reachable, position_of(msg))
         except ConfigError:
             return
+        # Whoever sent the goal (a restarted arbiter, too) is answered at the next pose.
+        self._gate.reset()
         with self._lock:
             # The goal again (a repeated click, or goal/current after goal): its table serves it,
             # or is training already.
             if self._state == "failed" or goal == self._goal_wanted:
                 return
             self._goal_wanted = goal
+            self._goal_served = None
             self._goal_request = (goal, self._last_cell)
             self._state = "training"
             self._ready.clear()
@@ -282,15 +296,22 @@ class CoverageNode(Node):
         if stamp_ns <= self._last_pose_ns:
             return
         self._last_pose_ns = stamp_ns
-        row = self.agent.q_row(cell)
-        self._proposal_pub.publish(
-            encode_proposal(msg.header.stamp, self.action_names, row, self.agent.greedy_action(cell))
-        )
+        self._propose(msg, cell)
         if self.params.get(OnlineConfig).enabled:
             with self._lock:
                 pair = self._pairer.add_a(stamp_to_ns(msg.header.stamp), cell)
             if pair is not None:
                 self._observe(*pair)
+
+    def _propose(self, msg: PoseStamped, cell: Cell) -> None:
+        with self._lock:
+            goal = self._goal_served
+        if goal is None or not self._gate.should_propose(cell, self.agent.policy_version, time.monotonic()):
+            return
+        row = self.agent.q_row(cell)
+        self._proposal_pub.publish(encode_proposal(
+            msg.header.stamp, self.action_names, row, self.agent.greedy_action(cell), cell, goal
+        ))
 
     def _on_clock_restart(self, jump: TimeJump) -> None:
         # A restarted simulator stamps from 0 again: its poses are new, and the unpaired samples
@@ -300,6 +321,7 @@ class CoverageNode(Node):
         with self._lock:
             self._last_pose_ns = -1
             self._pairer = StampPairer(self.params.get(OnlineConfig).pairing_window)
+        self._gate.reset()
 
     def _on_link(self, msg: JointState) -> None:
         try:
@@ -360,7 +382,7 @@ class CoverageNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     # One thread is enough: training and refreshes run on the node's own worker thread.
-    return run_node(CoverageNode, args, SingleThreadedExecutor)
+    return run_node(CoverageNode, args)
 
 
 if __name__ == "__main__":

@@ -11,9 +11,11 @@ agent learns the goal of the flight under way) and ``pose``; publishes ``strateg
   ``store.directory`` is set) on a worker thread (``goal_planner.train_plan``): the executor
   keeps serving poses, parameters and status meanwhile. A newer goal supersedes a table
   still training.
-* Once the table is ready, every ``pose`` gets a proposal for the pose's cell, stamped with
-  the pose's stamp: the Q-values of all actions and the greedy action (ties broken once per
-  goal with a seeded generator, as in the agent's own flights).
+* Once the table is ready, a ``pose`` gets a proposal for the pose's cell and the goal,
+  stamped with the pose's stamp: the Q-values of all actions and the greedy action (ties
+  broken once per goal with a seeded generator, as in the agent's own flights). Not every
+  pose: the first one in each cell entered, the first after a new table or a goal message,
+  and one per ``proposal.repeat_period_s`` while the UAV stays (``sar_ros.proposal_gate``).
 * When the UAV enters a cell off the last planned flight (a new table, or the arbiter led it
   elsewhere), ``path/planned`` becomes the greedy flight from there to the goal. If that
   flight would not arrive (the UAV was led where the table is poor), the table
@@ -24,13 +26,13 @@ agent learns the goal of the flight under way) and ``pose``; publishes ``strateg
 from __future__ import annotations
 
 import threading
+import time
 from concurrent.futures import Future, ThreadPoolExecutor
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from rclpy.clock import TimeJump
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from sar_core.actions import action_names
 from sar_core.errors import ConfigError
@@ -49,6 +51,8 @@ from sar_ros.encoding import (
 )
 from sar_ros.node_main import run_node
 from sar_ros.parameters import ConfigParameters, ConfigSection
+from sar_ros.proposal_gate import PREFIX as PROPOSAL_PREFIX
+from sar_ros.proposal_gate import ProposalConfig, ProposalGate
 from sar_ros.qos import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
 from sensor_msgs.msg import JointState
 
@@ -71,6 +75,7 @@ class StrategicNode(Node):
             ConfigSection(WorldConfig, "world.", read_only=True),
             ConfigSection(StrategicConfig, StrategicConfig.PREFIX),
             ConfigSection(StoreConfig, "store."),
+            ConfigSection(ProposalConfig, PROPOSAL_PREFIX),
         ])
         self.params.add_listener(self._on_config)
         self.world = build_world(self.params.get(WorldConfig))
@@ -81,6 +86,8 @@ class StrategicNode(Node):
         self._generation = 0            # bumped by every accepted goal: older trainings are dropped
         self._goal: Cell | None = None
         self._plan: Plan | None = None
+        self._plan_version = 0          # bumped by every table swapped in: the gate's table version
+        self._gate = ProposalGate(self.params.get(ProposalConfig))
         self._planned_cells: set[Cell] = set()
         self._replanned: set[Cell] = set()
         self._state = "idle"
@@ -113,6 +120,8 @@ class StrategicNode(Node):
         # New training parameters apply from the next goal (or re-plan) on.
         if isinstance(config, StrategicConfig):
             self._set_config(config)
+        elif isinstance(config, ProposalConfig):
+            self._gate.config = config
 
     # --- goals ---------------------------------------------------------------------------
 
@@ -135,6 +144,8 @@ class StrategicNode(Node):
         with self._lock:
             same = cell == self._goal and self._state in ("training", "ready")
             self._goal = cell
+        # Whoever sent the goal (a restarted arbiter, too) is answered at the next pose.
+        self._gate.reset()
         if same:
             # The goal again (a repeated click): keep the table that serves it.
             self._publish_status()
@@ -176,6 +187,7 @@ class StrategicNode(Node):
             if generation != self._generation:
                 return
             self._plan = plan
+            self._plan_version += 1
             self._state = "ready"
         anchor = "take-off" if plan.anchor is None else f"cell {list(plan.anchor)}"
         self.get_logger().info(
@@ -191,7 +203,7 @@ class StrategicNode(Node):
             self._refuse_pose(reason)
             return
         with self._lock:
-            plan = self._plan
+            plan, version = self._plan, self._plan_version
         if plan is None:
             return
         # A pose no newer than the last one answered is stale or repeated: no second answer.
@@ -203,10 +215,12 @@ class StrategicNode(Node):
         cell = grid.cell_of(position_of(msg))
         if self.world.occupied[cell]:
             return
+        if not self._gate.should_propose(cell, version, time.monotonic()):
+            return
         state = grid.flat_index(cell)
-        self._proposal_pub.publish(
-            encode_proposal(msg.header.stamp, self.action_names, plan.q[state], int(plan.policy[state]))
-        )
+        self._proposal_pub.publish(encode_proposal(
+            msg.header.stamp, self.action_names, plan.q[state], int(plan.policy[state]), cell, plan.goal
+        ))
         self.proposals += 1
         # The check of the plan comes after the proposal, which the arbiter is waiting for. On the
         # published planned flight the greedy flight from here is its remainder (the policy is
@@ -225,6 +239,7 @@ class StrategicNode(Node):
         back_s = -jump.delta.nanoseconds / 1e9
         self.get_logger().info(f"ROS time went back {back_s:.3f} s: pose stamps start again")
         self._last_pose_ns = -1
+        self._gate.reset()
 
     def _refuse_pose(self, reason: str) -> None:
         with self._lock:
@@ -269,7 +284,7 @@ class StrategicNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     # One thread is enough: training runs on the node's own worker, not in the executor.
-    return run_node(StrategicNode, args, SingleThreadedExecutor)
+    return run_node(StrategicNode, args)
 
 
 if __name__ == "__main__":

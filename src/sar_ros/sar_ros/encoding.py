@@ -7,7 +7,9 @@ Encodings (docs/ros-sim.md):
 * ``link``: a named vector with names ``["snr_db", "rsrp_dbm"]``, stamped with the stamp
   of the pose it was measured at;
 * a *proposal*: names = action names, position = Q-values of all actions, effort = 1.0 for
-  the proposed action and 0.0 elsewhere, velocity empty, stamped with the pose it answers;
+  the proposed action and 0.0 elsewhere, velocity = the state it answers as six whole
+  numbers: the cell of the pose ``[i, j, k]`` then the goal cell ``[gi, gj, gk]``; stamped
+  with the pose it answers;
 * ``status``: a ``diagnostic_msgs/DiagnosticArray`` with one DiagnosticStatus named after
   the node; non-string values are JSON-encoded (``true``, ``[1.0, 2.0, 3.0]``).
 
@@ -121,10 +123,15 @@ class Proposal:
     q_values: npt.NDArray[np.float64]
     action: int
     """Index into ``action_names`` / ``q_values`` of the proposed action."""
+    cell: tuple[int, int, int]
+    """The cell (i, j, k) of the pose the proposal answers."""
+    goal: tuple[int, int, int]
+    """The goal cell of the table it comes from: with ``cell``, the state its Q-values are of."""
 
 
 def encode_proposal(
-    stamp: Time, action_names: Sequence[str], q_values: npt.ArrayLike, action: int
+    stamp: Time, action_names: Sequence[str], q_values: npt.ArrayLike, action: int,
+    cell: Sequence[int], goal: Sequence[int],
 ) -> JointState:
     """The JointState of a proposal (see the module docstring)."""
     q = np.asarray(q_values, dtype=np.float64)
@@ -132,8 +139,12 @@ def encode_proposal(
         raise ConfigError("q_values", q.tolist(), f"one value per action ({len(action_names)})")
     if not 0 <= int(action) < len(action_names):
         raise ConfigError("action", action, f"an action index in [0, {len(action_names)})")
+    for name, value in (("cell", cell), ("goal", goal)):
+        if len(value) != 3 or any(int(v) != v or v < 0 for v in value):
+            raise ConfigError(name, list(value), "three whole numbers >= 0 (i, j, k)")
     msg = encode_named_vector(stamp, action_names, q.tolist())
     msg.effort = [1.0 if i == int(action) else 0.0 for i in range(len(action_names))]
+    msg.velocity = [float(v) for v in (*cell, *goal)]
     return msg
 
 
@@ -151,12 +162,19 @@ def decode_proposal(msg: JointState, action_names: Sequence[str] | None = None) 
     effort = list(msg.effort)
     if len(effort) != len(msg.name) or sorted(effort) != [0.0] * (len(effort) - 1) + [1.0]:
         raise ConfigError("effort", effort, "1.0 for exactly one action and 0.0 for the others")
+    state = list(msg.velocity)
+    if len(state) != 6 or not all(math.isfinite(v) and v >= 0.0 and v == int(v) for v in state):
+        raise ConfigError("velocity", state, "six whole numbers >= 0: cell i, j, k, then goal i, j, k")
+    cell = (int(state[0]), int(state[1]), int(state[2]))
+    goal = (int(state[3]), int(state[4]), int(state[5]))
     _check_frame(msg, MAP_FRAME)
     return Proposal(
         stamp_ns=stamp_to_ns(msg.header.stamp),
         action_names=tuple(msg.name),
         q_values=q,
         action=effort.index(1.0),
+        cell=cell,
+        goal=goal,
     )
 
 

@@ -217,5 +217,7 @@ class FlightGraph:
     def setpoints_since(self, since_s: float) -> list[Received]:
         return [r for r in self.setpoints if r.time_s >= since_s]
 
-    def proposal_stamps(self, agent: str) -> set[int]:
-        return {stamp_to_ns(r.msg.header.stamp) for r in self.proposals[agent]}
+    def answered_cells(self, agent: str, before_s: float) -> list[tuple[int, tuple[int, int, int]]]:
+        """(stamp ns, cell) of each proposal of ``agent`` received before ``before_s``."""
+        return [(stamp_to_ns(r.msg.header.stamp), tuple(int(v) for v in r.msg.velocity[:3]))
+                for r in self.proposals[agent] if r.time_s < before_s]
