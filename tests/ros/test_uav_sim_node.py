@@ -235,6 +235,9 @@ def test_speed_factor_scales_sim_time(ros_context: None, sim_process: NodeProces
         ("sim.max_speed_mps", -1.0, "sim.max_speed_mps: got -1.0; accepted: a finite number in (0.0, 100.0]"),
         ("world.obstacle_density", 0.9, "world.obstacle_density: got 0.9"),
         ("radio.f_mhz", 1000.0, "radio.f_mhz: got 1000.0"),
+        # A misspelt key would otherwise be kept by rclpy and never applied.
+        ("sim.max_sped_mps", 20.0, "sim.max_sped_mps: got 20.0; accepted: a parameter of sim.* "
+                                   "(did you mean sim.max_speed_mps?)"),
     ],
 )
 def test_bad_parameter_at_start_exits_non_zero_naming_the_field(

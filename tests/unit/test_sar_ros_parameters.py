@@ -7,9 +7,16 @@ import dataclasses
 from dataclasses import dataclass
 
 import pytest
+from rclpy.parameter import Parameter
 from sar_core.errors import ConfigError
 from sar_core.params import check_fields, field_specs, spec
-from sar_ros.parameters import candidate_config, coerce_value, descriptor_for
+from sar_ros.parameters import (
+    ConfigSection,
+    candidate_config,
+    check_no_unknown_overrides,
+    coerce_value,
+    descriptor_for,
+)
 
 
 @dataclass(frozen=True)
@@ -103,3 +110,23 @@ def test_candidate_refuses_with_the_config_error_text(changes: dict, message: st
     with pytest.raises(ConfigError) as err:
         candidate_config(DemoConfig(), "demo.", changes)
     assert str(err.value).startswith(message)
+
+
+class _StartedWith:
+    """Stands in for a node: what rclpy keeps of its --params-file / -p overrides."""
+
+    def __init__(self, **overrides: object) -> None:
+        dotted = {name.replace("__", "."): value for name, value in overrides.items()}
+        self._parameter_overrides = {name: Parameter(name, value=value) for name, value in dotted.items()}
+
+
+def test_an_override_naming_no_field_of_a_section_is_refused_with_a_suggestion() -> None:
+    sections = [ConfigSection(DemoConfig, "demo.")]
+    with pytest.raises(ConfigError, match=r"^demo.sped_mps: got 3.0; accepted: a parameter of demo.\* "
+                                          r"\(did you mean demo.speed_mps\?\); the section has demo.count, "):
+        check_no_unknown_overrides(_StartedWith(demo__sped_mps=3.0), sections)  # type: ignore[arg-type]
+
+
+def test_overrides_of_fields_and_of_other_sections_are_left_alone() -> None:
+    node = _StartedWith(demo__speed_mps=3.0, use_sim_time=True, other__anything=1, demos__x=2)
+    check_no_unknown_overrides(node, [ConfigSection(DemoConfig, "demo.")])  # type: ignore[arg-type]

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import array
 import dataclasses
+import difflib
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any, TypeVar
 
@@ -150,20 +151,41 @@ def candidate_config(current: T, prefix: str, changes: Mapping[str, Any]) -> T:
     return from_flat(type(current), flat, prefix)
 
 
+def check_no_unknown_overrides(node: Node, sections: Sequence[ConfigSection]) -> None:
+    """Refuse an override (``--params-file`` / ``-p``) under a section's prefix that names no field.
+
+    rclpy keeps such a value to itself (an undeclared parameter is never applied), so a
+    misspelt ``sim.max_sped_mps`` would otherwise be lost without a word. Keys under other
+    prefixes are left alone: the scenario files give every node every section.
+    """
+    # rclpy exposes no public accessor for the overrides it was started with.
+    overrides: Mapping[str, Parameter] = getattr(node, "_parameter_overrides", {})
+    for name in sorted(overrides):
+        for section in sections:
+            fields = _fields_by_name(section.cls, section.prefix)
+            if not name.startswith(section.prefix) or name in fields:
+                continue
+            close = difflib.get_close_matches(name, list(fields), n=1)
+            hint = f" (did you mean {close[0]}?)" if close else ""
+            raise ConfigError(name, overrides[name].value, f"a parameter of {section.prefix}*{hint}; "
+                              f"the section has {', '.join(sorted(fields))}")
+
+
 class ConfigParameters:
     """Declares the parameters of several config sections on a node and guards their changes.
 
-    Built in the node's ``__init__``: declares every field, reads the overrides (from
-    ``--params-file`` / ``-p``) into validated configs (a bad value raises ConfigError, so
-    the node refuses to start), then installs an on-set callback that refuses a bad change
-    with the ConfigError text as the reason, and a post-set callback that swaps in the new
-    config and tells the listeners.
+    Built in the node's ``__init__``: refuses an override that names no field of a section,
+    declares every field, reads the overrides (from ``--params-file`` / ``-p``) into validated
+    configs (a bad value raises ConfigError, so the node refuses to start), then installs an
+    on-set callback that refuses a bad change with the ConfigError text as the reason, and a
+    post-set callback that swaps in the new config and tells the listeners.
     """
 
     def __init__(self, node: Node, sections: Sequence[ConfigSection]) -> None:
         self._node = node
         self._sections = tuple(sections)
         self._listeners: list[Callable[[Any], None]] = []
+        check_no_unknown_overrides(node, self._sections)
         for section in self._sections:
             declare_config(node, section.cls, section.prefix, section.read_only)
         self._configs: dict[type, Any] = {
