@@ -6,10 +6,11 @@ import math
 
 import pytest
 from sar_arbiter.decision import ArbiterConfig
-from sar_arbiter.liveness import AGENTS, COVERAGE, STRATEGIC, DecisionMode, InputWatch
+from sar_arbiter.liveness import COVERAGE, STRATEGIC, DecisionMode, InputWatch
 from sar_core.errors import ConfigError
 
 PROPOSAL_S, VEHICLE_S = 0.5, 1.0
+S = 1_000_000_000   # one second of stamp, ns
 
 
 def flying_watch(now_s: float = 0.0) -> InputWatch:
@@ -18,44 +19,45 @@ def flying_watch(now_s: float = 0.0) -> InputWatch:
     return watch
 
 
-def pose(watch: InputWatch, now_s: float, *answering: str) -> None:
-    """A pose at ``now_s`` in a cell visit that the ``answering`` agents have answered."""
-    watch.pose(now_s, [a for a in AGENTS if a not in answering])
+def answered(watch: InputWatch, stamp_ns: int, now_s: float, *agents: str) -> None:
+    watch.pose(stamp_ns, now_s)
+    for agent in agents:
+        watch.proposal(agent, stamp_ns)
 
 
 def test_both_agents_answering_is_combined() -> None:
     watch = flying_watch()
     for i in range(20):
-        pose(watch, 0.1 * i, STRATEGIC, COVERAGE)
+        answered(watch, i * S, 0.1 * i, STRATEGIC, COVERAGE)
     state = watch.state(2.0)
     assert state.mode is DecisionMode.COMBINED and state.reason == "" and state.silent_agents == ()
 
 
 def test_a_silent_coverage_agent_gives_strategic_only_after_the_timeout() -> None:
     watch = flying_watch()
-    pose(watch, 0.0, STRATEGIC, COVERAGE)
-    for i in range(1, 10):                      # poses every 0.1 s; only the strategic agent answers
-        pose(watch, 0.1 * i, STRATEGIC)
-    # The first unanswered pose came at 0.1 s: later unanswered poses do not restart the wait.
+    answered(watch, 1 * S, 0.0, STRATEGIC, COVERAGE)
+    for i in range(2, 10):                      # poses every 0.1 s; only the strategic agent answers
+        answered(watch, i * S, 0.1 * (i - 1), STRATEGIC)
+    # The first unanswered pose came at 0.1 s.
     assert watch.state(0.6).mode is DecisionMode.COMBINED
     state = watch.state(0.65)
     assert state.mode is DecisionMode.STRATEGIC_ONLY and state.silent_agents == (COVERAGE,)
     assert state.reason == "strategic-only: coverage agent silent for 0.6 s"
     assert watch.agent_silent(COVERAGE, 0.65) and not watch.agent_silent(STRATEGIC, 0.65)
     # The agent answers again: combined at once.
-    watch.answered(COVERAGE)
+    answered(watch, 10 * S, 0.7, STRATEGIC, COVERAGE)
     assert watch.state(0.7).mode is DecisionMode.COMBINED
 
 
 def test_a_silent_strategic_agent_makes_the_arbiter_hold() -> None:
     watch = flying_watch()
     for i in range(10):
-        pose(watch, 0.1 * i, COVERAGE)
+        answered(watch, i * S, 0.1 * i, COVERAGE)
     state = watch.state(0.51)
     assert state.mode is DecisionMode.HOLDING and state.silent_agents == (STRATEGIC,)
     assert state.reason == "holding: strategic agent silent for 0.5 s"
     for i in range(10, 20):
-        pose(watch, 0.1 * i)                    # neither answers
+        answered(watch, i * S, 0.1 * i)         # neither answers
     state = watch.state(2.0)
     assert state.mode is DecisionMode.HOLDING and state.silent_agents == (STRATEGIC, COVERAGE)
     assert state.reason == "holding: strategic agent silent for 2.0 s; coverage agent silent for 1.0 s"
@@ -63,24 +65,22 @@ def test_a_silent_strategic_agent_makes_the_arbiter_hold() -> None:
 
 def test_silence_is_measured_from_the_poses_so_slow_pose_rates_are_not_silence() -> None:
     watch = flying_watch()
-    for i in range(5):                          # one pose every 2 s, each in a visit answered at once
-        watch.pose(2.0 * i, AGENTS)
-        watch.answered(STRATEGIC)
-        watch.answered(COVERAGE)
+    for i in range(5):                          # one pose every 2 s, each answered at once
+        answered(watch, i * S, 2.0 * i, STRATEGIC, COVERAGE)
         assert watch.state(2.0 * i + 0.4).mode is DecisionMode.COMBINED
     # ... but the vehicle timeout (1 s) is about the poses themselves.
     assert watch.state(8.0 + 1.01).mode is DecisionMode.HOLDING
 
 
-def test_a_visit_answered_before_its_pose_starts_no_wait_and_a_pose_clears_one() -> None:
+def test_a_proposal_that_overtakes_its_pose_starts_no_wait() -> None:
     watch = flying_watch()
-    pose(watch, 0.0, STRATEGIC, COVERAGE)       # the proposals overtook the pose they answer
+    watch.proposal(STRATEGIC, 5 * S)
+    watch.proposal(COVERAGE, 5 * S)
+    watch.pose(5 * S, 0.0)                      # the pose they answered arrives afterwards
     assert watch.agent_silence_s(STRATEGIC, 10.0) == 0.0
-    pose(watch, 1.0)                            # a new visit: both wait
-    assert watch.agent_silence_s(COVERAGE, 1.5) == pytest.approx(0.5)
-    pose(watch, 1.1, COVERAGE)                  # the book has the coverage answer now
-    assert watch.agent_silence_s(COVERAGE, 1.5) == 0.0
-    assert watch.agent_silence_s(STRATEGIC, 1.5) == pytest.approx(0.5)
+    assert watch.state(0.9).mode is DecisionMode.COMBINED
+    watch.pose(6 * S, 0.95)                     # a newer pose does wait
+    assert watch.agent_silence_s(COVERAGE, 1.5) == pytest.approx(0.55)
 
 
 def test_the_vehicle_is_silent_without_fresh_poses_and_holds_even_when_idle() -> None:
@@ -89,7 +89,7 @@ def test_the_vehicle_is_silent_without_fresh_poses_and_holds_even_when_idle() ->
     state = watch.state(11.5)
     assert state.mode is DecisionMode.HOLDING and state.vehicle_silent
     assert state.reason == "holding: vehicle silent for 1.5 s (no pose yet)"
-    pose(watch, 12.0)
+    watch.pose(1 * S, 12.0)
     assert not watch.state(12.5).vehicle_silent
     state = watch.state(14.0)
     assert state.vehicle_silent and state.reason == "holding: vehicle silent for 2.0 s (no fresh pose)"
@@ -98,27 +98,37 @@ def test_the_vehicle_is_silent_without_fresh_poses_and_holds_even_when_idle() ->
 def test_agents_are_not_expected_to_answer_outside_a_flight() -> None:
     watch = InputWatch(PROPOSAL_S, VEHICLE_S, 0.0)
     for i in range(10):
-        pose(watch, 0.1 * i)                    # idle: the strategic agent has no goal, no answers
+        answered(watch, i * S, 0.1 * i)         # idle: the strategic agent has no goal, no answers
     assert watch.state(1.0).mode is DecisionMode.COMBINED
     watch.start_flight()
-    pose(watch, 1.0)
+    answered(watch, 10 * S, 1.0)
     assert watch.state(1.6).silent_agents == (STRATEGIC, COVERAGE)
     watch.end_flight()
-    pose(watch, 1.7)
+    answered(watch, 11 * S, 1.7)
     assert watch.state(2.5).mode is DecisionMode.COMBINED
 
 
 def test_a_new_flight_forgets_old_waits() -> None:
     watch = flying_watch()
-    pose(watch, 0.0)
+    answered(watch, 1 * S, 0.0)
     watch.start_flight()
-    pose(watch, 1.0)
+    answered(watch, 2 * S, 1.0)
     assert watch.agent_silence_s(STRATEGIC, 1.2) == pytest.approx(0.2)
+
+
+def test_restarted_stamps_are_waited_for_again() -> None:
+    watch = flying_watch()
+    answered(watch, 100 * S, 0.0, STRATEGIC, COVERAGE)
+    watch.pose(1 * S, 0.1)                      # older stamps after a restart: already "answered"
+    assert watch.agent_silence_s(STRATEGIC, 1.0) == 0.0
+    watch.restart_stamps()
+    watch.pose(2 * S, 1.0)
+    assert watch.agent_silence_s(STRATEGIC, 1.6) == pytest.approx(0.6)
 
 
 def test_configure_changes_the_deadlines() -> None:
     watch = flying_watch()
-    pose(watch, 0.0, COVERAGE)
+    answered(watch, 1 * S, 0.0, COVERAGE)
     assert watch.state(0.6).mode is DecisionMode.HOLDING
     watch.configure(2.0, 5.0)
     assert watch.state(0.6).mode is DecisionMode.COMBINED

@@ -19,9 +19,9 @@ def flying_book() -> ProposalBook[str]:
 def test_a_proposal_answers_the_visit_of_its_cell_and_goal() -> None:
     book = flying_book()
     book.pose(10, A)
-    assert book.unanswered() == AGENTS
+    assert book.answer(STRATEGIC) is None and book.answer(COVERAGE) is None
     assert book.add(STRATEGIC, 10, A, GOAL, "s@10")
-    assert book.answer(STRATEGIC) == "s@10" and book.unanswered() == (COVERAGE,)
+    assert book.answer(STRATEGIC) == "s@10" and book.answer(COVERAGE) is None
     book.pose(11, A)                                # later poses of the same visit: still answered
     assert book.answer(STRATEGIC) == "s@10"
     book.pose(12, B)                                # another cell: not answered

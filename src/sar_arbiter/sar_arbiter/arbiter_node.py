@@ -26,10 +26,10 @@ Flow of one flight:
 Faults (``sar_arbiter.liveness``; deadlines on the steady wall clock, checked by a timer, so
 they hold when sim time stops with the simulator):
 
-* a pose that waits more than ``arbiter.proposal_timeout_s`` for the coverage agent's
-  proposal of its cell visit makes the arbiter decide on the strategic proposal alone
-  (``fallback``) until the coverage agent answers again; for the strategic agent's, it
-  holds: no setpoint at all;
+* a pose that waits more than ``arbiter.proposal_timeout_s`` for the coverage agent's next
+  proposal (a live agent proposes at least once per ``proposal.repeat_period_s``) makes the
+  arbiter decide on the strategic proposal alone (``fallback``) until the coverage agent
+  answers again; for the strategic agent's, it holds: no setpoint at all;
 * no valid new pose for ``arbiter.vehicle_timeout_s``: no decision (a late proposal of an
   old pose is not flown); the first fresh pose is decided from where the vehicle is;
 * each change is logged and shown in ``status`` (``decision_mode``, ``degraded``);
@@ -216,7 +216,7 @@ class ArbiterNode(Node):
         grid = self.world.grid
         cell = grid.cell_of(position)
         self._book.pose(stamp_ns, cell)
-        self._watch.pose(now_s, self._book.unanswered())
+        self._watch.pose(stamp_ns, now_s)
         if self.tracker.outcome is not Outcome.FLYING:
             return
         if self.tracker.observe(cell, stamp_ns).final:
@@ -252,10 +252,10 @@ class ArbiterNode(Node):
                 error = ConfigError(f"velocity ({field})", list(cell), f"a cell of the grid {grid.shape}")
                 self._count_bad(f"{source}/proposal", error)
                 return
+        # Any proposal is a sign of life; only one for the current visit and goal is flown.
+        self._watch.proposal(source, proposal.stamp_ns)
         if self._book.add(source, proposal.stamp_ns, proposal.cell, proposal.goal, proposal):
-            self._watch.answered(source)
-            if self.tracker.outcome is Outcome.FLYING:
-                self._decide_if_ready()
+            self._decide_if_ready()
 
     def _count_bad(self, topic: str, error: ConfigError | str) -> None:
         self.bad_messages += 1
@@ -303,6 +303,7 @@ class ArbiterNode(Node):
             "pose stamps start again"
         )
         self._last_pose_ns = -1
+        self._watch.restart_stamps()
         self._book.restart_stamps()
         self.tracker.forget_link_samples()
         self._setpoint_cell = None

@@ -8,22 +8,27 @@ what the arbiter may do (``DecisionMode``):
   arrived for more than ``arbiter.vehicle_timeout_s`` (or none since the watch started):
   the arbiter holds, because a decision needs a fresh pose;
 * an **agent** is silent, during a flight, when a pose has waited more than
-  ``arbiter.proposal_timeout_s`` for that agent's answer to the current cell visit (see
-  ``sar_arbiter.visits``: an agent proposes once per cell entered, and again when its table
-  changes or the proposal has not been answered for a while). It is measured from the poses,
-  not between proposals: the wait starts at the first pose of a visit the agent has not
-  answered, and ends when its answer arrives. A silent strategic agent makes the arbiter
-  hold (it never moves without a path to the goal); a silent coverage agent makes it decide
-  on the strategic proposal alone (``Source.FALLBACK``).
+  ``arbiter.proposal_timeout_s`` for that agent's next proposal. An agent proposes only
+  when a pose arrives, but not at every pose: once per cell entered, per new table, and at
+  least once per ``proposal.repeat_period_s`` (``sar_ros.proposal_gate``), which keep well
+  below the timeout, so a live agent answers some pose within it. It is measured from the
+  poses, not between proposals, so the same timeout holds at any pose rate. A silent
+  strategic agent makes the arbiter hold (it never moves without a path to the goal); a
+  silent coverage agent makes it decide on the strategic proposal alone
+  (``Source.FALLBACK``).
 
 An agent that is training (a new goal's table, a re-plan) is silent too: the arbiter cannot
 tell busy from dead, and either way it has no proposal to wait for.
+
+A proposal can overtake the pose it answers (poses are best effort, proposals reliable), so
+each agent's newest answered stamp is kept: a pose that is already answered starts no wait.
+A wait restarts at the first pose after a proposal, so a silence is measured at most one
+pose period short.
 """
 
 from __future__ import annotations
 
 import enum
-from collections.abc import Collection
 from dataclasses import dataclass
 
 from sar_core.errors import ConfigError
@@ -60,6 +65,7 @@ class InputWatch:
         self._last_pose_s: float | None = None
         self._flying = False
         self._waiting_since: dict[str, float | None] = dict.fromkeys(AGENTS)
+        self._answered_ns: dict[str, int] = dict.fromkeys(AGENTS, -1)
 
     def configure(self, proposal_timeout_s: float, vehicle_timeout_s: float) -> None:
         """New deadlines (both > 0), applied from the next ``state`` on."""
@@ -82,21 +88,23 @@ class InputWatch:
         self._flying = False
         self._waiting_since = dict.fromkeys(AGENTS)
 
-    def pose(self, now_s: float, unanswered: Collection[str]) -> None:
-        """A valid pose, newer than the last one, arrived at ``now_s``; ``unanswered``: the agents
-        that have not answered the cell visit it belongs to."""
+    def pose(self, stamp_ns: int, now_s: float) -> None:
+        """A valid pose, newer than the last one, arrived at ``now_s``."""
         self._last_pose_s = now_s
         if not self._flying:
             return
         for agent in AGENTS:
-            if agent not in unanswered:
-                self._waiting_since[agent] = None
-            elif self._waiting_since[agent] is None:
+            if self._waiting_since[agent] is None and stamp_ns > self._answered_ns[agent]:
                 self._waiting_since[agent] = now_s
 
-    def answered(self, agent: str) -> None:
-        """``agent``'s answer to the current cell visit arrived."""
+    def proposal(self, agent: str, stamp_ns: int) -> None:
+        """``agent`` answered the pose stamped ``stamp_ns``."""
+        self._answered_ns[agent] = max(self._answered_ns[agent], stamp_ns)
         self._waiting_since[agent] = None
+
+    def restart_stamps(self) -> None:
+        """The pose stamps start again from an earlier time (the simulator restarted)."""
+        self._answered_ns = dict.fromkeys(AGENTS, -1)
 
     # --- queries -------------------------------------------------------------------------
 

@@ -69,10 +69,6 @@ class ProposalBook(Generic[P]):
             return proposal
         return None
 
-    def unanswered(self) -> tuple[str, ...]:
-        """The agents that have not answered the current visit."""
-        return tuple(a for a in self.agents if self.answer(a) is None)
-
     def start_flight(self, goal: Cell) -> None:
         """A flight to ``goal``: only proposals made for it count from now on."""
         self._goal = goal

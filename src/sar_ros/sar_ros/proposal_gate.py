@@ -10,9 +10,12 @@ the same row over and over. The gate lets a pose through when
   return to a cell left before), or
 * the agent's table changed since its last proposal (a new goal's table, a re-plan, an online
   refresh of the coverage policy), so that the arbiter holds the agent's newest row, or
-* ``proposal.repeat_period_s`` of wall time passed since the last proposal: a proposal
-  published before a (re)started arbiter had matched the agent's publisher is lost (the
-  topic is volatile), and a hovering UAV would otherwise never be answered again.
+* ``proposal.repeat_period_s`` of wall time passed since the last proposal. This is the
+  agent's heartbeat: the arbiter counts an agent silent when a pose waited
+  ``arbiter.proposal_timeout_s`` for its next proposal (``sar_arbiter.liveness``), so a live
+  agent must answer some pose within that time also while the UAV stays in one cell. It also
+  repairs a proposal lost because a (re)started arbiter had not matched the agent's
+  publisher yet (the topic is volatile): a hovering UAV would otherwise never be answered.
 
 The arbiter keeps each agent's newest proposal and decides as soon as the UAV is at its
 setpoint, with no round trip through the agents (``sar_arbiter.visits``).
@@ -34,8 +37,8 @@ class ProposalConfig:
     """When an agent proposes (ROS parameters ``proposal.*`` of both agents)."""
 
     repeat_period_s: float = spec(
-        0.1, "Wall time after which the proposal for the cell the UAV is still in is sent again "
-        "(keep it well below arbiter.proposal_timeout_s)", "s",
+        0.1, "Wall time after which the proposal for the cell the UAV is still in is sent again: the "
+        "agent's heartbeat (keep it well below arbiter.proposal_timeout_s)", "s",
         min_value=0.0, min_exclusive=True, max_value=60.0,
     )
 
