@@ -87,6 +87,13 @@ def fly_towards(graph: FlightGraph, goal: tuple[int, int, int]) -> None:
     graph.wait_for(lambda: combined() >= DECISIONS_BEFORE_FAULT, TIMEOUT_S,
                    f"{DECISIONS_BEFORE_FAULT} combined decisions towards {goal}")
     assert graph.status("arbiter")["decision_mode"] == "combined"
+    # At speed factor 1 a cell takes 0.67 s, longer than the 0.5 s proposal timeout: the agents'
+    # repeats (their heartbeat) must keep both heard, so once the tables are in, the arbiter
+    # never counts an agent silent.
+    first_s = next(r.time_s for r in graph.decisions
+                   if r.time_s >= sent and r.msg["source"] in COMBINED_SOURCES)
+    modes = [r.msg["decision_mode"] for r in graph.statuses["arbiter"] if r.time_s >= first_s]
+    assert set(modes) == {"combined"}, modes
 
 
 # --- start orders (first: the module's graph below is not up yet, so /clock has one source) ---
