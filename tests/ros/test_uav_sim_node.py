@@ -248,6 +248,18 @@ def test_bad_parameter_at_start_exits_non_zero_naming_the_field(
     assert message in node.output()
 
 
+def test_a_section_of_no_node_is_warned_about_and_the_node_runs(
+    launch: Callable[..., NodeProcess], probe: Probe
+) -> None:
+    namespace = "/unknown_section_test"
+    poses = probe.collect(PoseStamped, f"{namespace}/pose", SENSOR_QOS)
+    node = launch("sar_sim", "uav_sim", scenario=SCENARIO, namespace=namespace,
+                  parameters={"strategc.gamma": 0.9, "sim.publish_clock": False})
+    probe.wait_for(lambda: bool(poses), START_TIMEOUT_S, "the first pose")
+    assert "parameter strategc.gamma is ignored: not a key of one of the sections" in node.output()
+    assert "(did you mean strategic?)" in node.output()
+
+
 def test_ctrl_c_shuts_the_node_down_cleanly(tmp_path: Path, probe: Probe) -> None:
     namespace = "/sigint_test"
     poses = probe.collect(PoseStamped, f"{namespace}/pose", SENSOR_QOS)

@@ -113,11 +113,18 @@ def test_candidate_refuses_with_the_config_error_text(changes: dict, message: st
 
 
 class _StartedWith:
-    """Stands in for a node: what rclpy keeps of its --params-file / -p overrides."""
+    """Stands in for a node: what rclpy keeps of its --params-file / -p overrides, and its warnings."""
 
     def __init__(self, **overrides: object) -> None:
         dotted = {name.replace("__", "."): value for name, value in overrides.items()}
         self._parameter_overrides = {name: Parameter(name, value=value) for name, value in dotted.items()}
+        self.warnings: list[str] = []
+
+    def get_logger(self) -> _StartedWith:
+        return self
+
+    def warning(self, message: str) -> None:
+        self.warnings.append(message)
 
 
 def test_an_override_naming_no_field_of_a_section_is_refused_with_a_suggestion() -> None:
@@ -127,6 +134,16 @@ def test_an_override_naming_no_field_of_a_section_is_refused_with_a_suggestion()
         check_no_unknown_overrides(_StartedWith(demo__sped_mps=3.0), sections)  # type: ignore[arg-type]
 
 
-def test_overrides_of_fields_and_of_other_sections_are_left_alone() -> None:
-    node = _StartedWith(demo__speed_mps=3.0, use_sim_time=True, other__anything=1, demos__x=2)
+def test_overrides_of_fields_and_of_the_projects_other_sections_are_left_alone() -> None:
+    node = _StartedWith(world__speed_mps=3.0, use_sim_time=True, sim__anything=1, qos_overrides__x=2)
+    check_no_unknown_overrides(node, [ConfigSection(DemoConfig, "world.")])  # type: ignore[arg-type]
+    assert node.warnings == []
+
+
+def test_a_section_of_no_node_is_warned_about_with_a_suggestion() -> None:
+    node = _StartedWith(strategc__gamma=0.9, demo__speed_mps=3.0)
     check_no_unknown_overrides(node, [ConfigSection(DemoConfig, "demo.")])  # type: ignore[arg-type]
+    assert len(node.warnings) == 2 and node.warnings[1].startswith(
+        "parameter strategc.gamma is ignored: not a key of one of the sections world, radio, strategic,"
+    )
+    assert node.warnings[1].endswith("(did you mean strategic?)")

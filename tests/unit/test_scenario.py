@@ -7,7 +7,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 from sar_core.errors import ConfigError
-from sar_core.scenario import config_dirs, flatten, list_scenarios, load_scenario, parse_parameters
+from sar_core.scenario import (
+    SECTIONS,
+    check_sections,
+    config_dirs,
+    flatten,
+    list_scenarios,
+    load_scenario,
+    parse_parameters,
+)
 from sar_core.world import WorldConfig
 
 REPO_CONFIG = Path(__file__).resolve().parents[2] / "config"
@@ -70,6 +78,20 @@ def test_unknown_key_is_refused(tmp_path: Path) -> None:
     path.write_text("/**:\n  ros__parameters:\n    world:\n      obstacle_densty: 0.2\n")
     with pytest.raises(ConfigError, match=r"^world\.obstacle_densty: got 0\.2; accepted: one of world\."):
         load_scenario(path)
+
+
+def test_a_section_of_no_node_is_refused_with_a_suggestion(tmp_path: Path) -> None:
+    path = tmp_path / "typo.yaml"
+    path.write_text("/**:\n  ros__parameters:\n    use_sim_time: true\n    strategc:\n      gamma: 0.9\n")
+    expected = r"^strategc\.gamma: got 0\.9; accepted: a key of one of the sections world, radio, .*"
+    with pytest.raises(ConfigError, match=expected + r"\(did you mean strategic\?\)$"):
+        load_scenario(path)
+
+
+def test_every_section_of_the_shipped_scenarios_is_known() -> None:
+    for name in list_scenarios():
+        check_sections(load_scenario(name).flat)
+    assert {key.split(".")[0] for key in load_scenario("900mhz-5pct").flat} <= set(SECTIONS)
 
 
 def test_bad_value_is_refused_with_its_field(tmp_path: Path) -> None:

@@ -15,6 +15,7 @@ A relative ``world.dem_path`` is taken relative to the scenario file's directory
 
 from __future__ import annotations
 
+import difflib
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -28,6 +29,15 @@ from sar_core.params import from_flat
 from sar_core.world import WorldConfig
 
 T = TypeVar("T")
+
+# The sections a scenario file may hold: one per config dataclass of the nodes (docs/*.md has
+# each). A key under any other section is a misspelling that no node would ever apply.
+SECTIONS = (
+    "world", "radio", "strategic", "store", "coverage", "radio_estimate", "online", "proposal",
+    "arbiter", "mission", "sim", "mavlink",
+)
+# Dotted parameters of ROS itself that a parameter file may also set.
+ROS_PREFIXES = ("qos_overrides",)
 
 CONFIG_DIR_ENV = "SAR_UAV_CONFIG_DIR"
 SHARE_PACKAGE = "sar_tools"
@@ -137,6 +147,29 @@ def parse_parameters(text: str, source: str) -> dict[str, Any]:
     return flat
 
 
+def unknown_section_reason(key: str) -> str | None:
+    """Why the dotted parameter ``key`` belongs to no section of the project, or None if it does.
+
+    Undotted keys (``use_sim_time``) and ROS's own prefixes are left alone.
+    """
+    if "." not in key:
+        return None
+    section = key.split(".", 1)[0]
+    if section in SECTIONS or section in ROS_PREFIXES:
+        return None
+    close = difflib.get_close_matches(section, SECTIONS, n=1)
+    hint = f" (did you mean {close[0]}?)" if close else ""
+    return f"a key of one of the sections {', '.join(SECTIONS)}{hint}"
+
+
+def check_sections(flat: Mapping[str, Any]) -> None:
+    """Refuse a key under a section that no node has (a misspelt ``strategc.gamma``)."""
+    for key in sorted(flat):
+        reason = unknown_section_reason(key)
+        if reason is not None:
+            raise ConfigError(key, flat[key], reason)
+
+
 def _check_parameter_value(key: str, value: Any) -> None:
     """Refuse what no ROS parameter can hold: nested lists, integers beyond 64 bits."""
     items = value if isinstance(value, list) else [value]
@@ -187,6 +220,7 @@ def load_scenario(name_or_path: str | os.PathLike[str]) -> Scenario:
     except (OSError, UnicodeDecodeError) as error:
         raise ConfigError("scenario", str(path), f"a readable text file ({_one_line(error)})") from error
     flat = parse_parameters(text, str(path))
+    check_sections(flat)
     dem_path = flat.get("world.dem_path")
     if isinstance(dem_path, str) and dem_path and not Path(dem_path).is_absolute():
         # resolve(): through a symlinked install, to the directory the file really lives in.

@@ -31,6 +31,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sar_core.errors import ConfigError
 from sar_core.params import accepted_text, field_specs, from_flat, to_flat
+from sar_core.scenario import unknown_section_reason
 
 T = TypeVar("T")
 
@@ -155,12 +156,17 @@ def check_no_unknown_overrides(node: Node, sections: Sequence[ConfigSection]) ->
     """Refuse an override (``--params-file`` / ``-p``) under a section's prefix that names no field.
 
     rclpy keeps such a value to itself (an undeclared parameter is never applied), so a
-    misspelt ``sim.max_sped_mps`` would otherwise be lost without a word. Keys under other
-    prefixes are left alone: the scenario files give every node every section.
+    misspelt ``sim.max_sped_mps`` would otherwise be lost without a word. Keys under the other
+    sections of the project are left alone (the scenario files give every node every section);
+    a key under a section of no node (``strategc.gamma``) is logged as a warning.
     """
     # rclpy exposes no public accessor for the overrides it was started with.
     overrides: Mapping[str, Parameter] = getattr(node, "_parameter_overrides", {})
     for name in sorted(overrides):
+        reason = unknown_section_reason(name)
+        if reason is not None:
+            # Another program's section is possible in a shared file: a warning, not a refusal.
+            node.get_logger().warning(f"parameter {name} is ignored: not {reason}")
         for section in sections:
             fields = _fields_by_name(section.cls, section.prefix)
             if not name.startswith(section.prefix) or name in fields:
