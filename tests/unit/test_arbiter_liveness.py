@@ -58,9 +58,10 @@ def test_a_silent_strategic_agent_makes_the_arbiter_hold() -> None:
     assert state.reason == "holding: strategic agent silent for 0.5 s"
     for i in range(10, 20):
         answered(watch, i * S, 0.1 * i)         # neither answers
+    # Measured up to the newest pose (1.9 s): from 0.0 for the strategic agent, from 1.0 for the other.
     state = watch.state(2.0)
     assert state.mode is DecisionMode.HOLDING and state.silent_agents == (STRATEGIC, COVERAGE)
-    assert state.reason == "holding: strategic agent silent for 2.0 s; coverage agent silent for 1.0 s"
+    assert state.reason == "holding: strategic agent silent for 1.9 s; coverage agent silent for 0.9 s"
 
 
 def test_silence_is_measured_from_the_poses_so_slow_pose_rates_are_not_silence() -> None:
@@ -80,7 +81,24 @@ def test_a_proposal_that_overtakes_its_pose_starts_no_wait() -> None:
     assert watch.agent_silence_s(STRATEGIC, 10.0) == 0.0
     assert watch.state(0.9).mode is DecisionMode.COMBINED
     watch.pose(6 * S, 0.95)                     # a newer pose does wait
+    watch.pose(7 * S, 1.2)
+    watch.pose(8 * S, 1.5)
     assert watch.agent_silence_s(COVERAGE, 1.5) == pytest.approx(0.55)
+
+
+def test_a_stalled_vehicle_is_not_taken_for_silent_agents() -> None:
+    watch = flying_watch()
+    answered(watch, 1 * S, 0.0, STRATEGIC, COVERAGE)
+    answered(watch, 2 * S, 0.05)                # a pose, then the vehicle stalls for 1.5 s
+    state = watch.state(1.25)
+    assert state.mode is DecisionMode.HOLDING and state.vehicle_silent and state.silent_agents == ()
+    assert state.reason == "holding: vehicle silent for 1.2 s (no fresh pose)"
+    # Poses again: the waits start afresh, and answers within the timeout keep both heard.
+    for i in range(6):
+        answered(watch, (3 + i) * S, 1.55 + 0.1 * i)
+    assert watch.state(1.95).mode is DecisionMode.COMBINED
+    answered(watch, 9 * S, 2.1, STRATEGIC, COVERAGE)
+    assert watch.state(2.1).mode is DecisionMode.COMBINED
 
 
 def test_the_vehicle_is_silent_without_fresh_poses_and_holds_even_when_idle() -> None:
@@ -101,10 +119,11 @@ def test_agents_are_not_expected_to_answer_outside_a_flight() -> None:
         answered(watch, i * S, 0.1 * i)         # idle: the strategic agent has no goal, no answers
     assert watch.state(1.0).mode is DecisionMode.COMBINED
     watch.start_flight()
-    answered(watch, 10 * S, 1.0)
+    for i in range(7):                          # poses 1.0 ... 1.6 s, none answered
+        answered(watch, (10 + i) * S, 1.0 + 0.1 * i)
     assert watch.state(1.6).silent_agents == (STRATEGIC, COVERAGE)
     watch.end_flight()
-    answered(watch, 11 * S, 1.7)
+    answered(watch, 20 * S, 1.7)
     assert watch.state(2.5).mode is DecisionMode.COMBINED
 
 
@@ -113,6 +132,7 @@ def test_a_new_flight_forgets_old_waits() -> None:
     answered(watch, 1 * S, 0.0)
     watch.start_flight()
     answered(watch, 2 * S, 1.0)
+    answered(watch, 3 * S, 1.2)
     assert watch.agent_silence_s(STRATEGIC, 1.2) == pytest.approx(0.2)
 
 
@@ -122,16 +142,20 @@ def test_restarted_stamps_are_waited_for_again() -> None:
     watch.pose(1 * S, 0.1)                      # older stamps after a restart: already "answered"
     assert watch.agent_silence_s(STRATEGIC, 1.0) == 0.0
     watch.restart_stamps()
-    watch.pose(2 * S, 1.0)
+    for stamp, now_s in ((2, 1.0), (3, 1.3), (4, 1.6)):
+        watch.pose(stamp * S, now_s)
     assert watch.agent_silence_s(STRATEGIC, 1.6) == pytest.approx(0.6)
 
 
 def test_configure_changes_the_deadlines() -> None:
     watch = flying_watch()
-    answered(watch, 1 * S, 0.0, COVERAGE)
+    for i, now_s in enumerate((0.0, 0.2, 0.4, 0.6)):
+        answered(watch, (i + 1) * S, now_s, COVERAGE)
     assert watch.state(0.6).mode is DecisionMode.HOLDING
     watch.configure(2.0, 5.0)
     assert watch.state(0.6).mode is DecisionMode.COMBINED
+    for i, now_s in enumerate((1.0, 1.5, 2.1)):
+        answered(watch, (i + 10) * S, now_s, COVERAGE)
     assert watch.state(2.1).mode is DecisionMode.HOLDING
 
 

@@ -320,8 +320,11 @@ class ArbiterNode(Node):
         if self._refresh_inputs():
             self._publish_status()
         inputs = self._inputs
+        if inputs.mode is DecisionMode.HOLDING:
+            # Even with the visit's strategic proposal in the book: the status says holding.
+            return
         strategic = self._book.answer(STRATEGIC)
-        if self._book.cell != cell or strategic is None or inputs.vehicle_silent:
+        if self._book.cell != cell or strategic is None:
             return
         # Without a coverage proposal (the agent is silent) the rule falls back to the strategic one.
         coverage = self._book.answer(COVERAGE)

@@ -22,8 +22,10 @@ tell busy from dead, and either way it has no proposal to wait for.
 
 A proposal can overtake the pose it answers (poses are best effort, proposals reliable), so
 each agent's newest answered stamp is kept: a pose that is already answered starts no wait.
-A wait restarts at the first pose after a proposal, so a silence is measured at most one
-pose period short.
+A wait restarts at the first pose after a proposal, and a silence is measured up to the
+newest pose: while no pose arrives an agent has nothing to answer, so a stalled vehicle is
+never taken for silent agents, and a pose after a gap longer than the timeout starts the
+waits again. A silence is thus noticed up to one pose period late.
 """
 
 from __future__ import annotations
@@ -90,11 +92,15 @@ class InputWatch:
 
     def pose(self, stamp_ns: int, now_s: float) -> None:
         """A valid pose, newer than the last one, arrived at ``now_s``."""
+        stalled = self._last_pose_s is not None and now_s - self._last_pose_s > self.proposal_timeout_s
         self._last_pose_s = now_s
         if not self._flying:
             return
         for agent in AGENTS:
-            if self._waiting_since[agent] is None and stamp_ns > self._answered_ns[agent]:
+            if stalled and self._waiting_since[agent] is not None:
+                # No pose came for longer than the timeout: the agents had nothing to answer.
+                self._waiting_since[agent] = now_s
+            elif self._waiting_since[agent] is None and stamp_ns > self._answered_ns[agent]:
                 self._waiting_since[agent] = now_s
 
     def proposal(self, agent: str, stamp_ns: int) -> None:
@@ -113,9 +119,15 @@ class InputWatch:
         return now_s - (self._started_s if self._last_pose_s is None else self._last_pose_s)
 
     def agent_silence_s(self, agent: str, now_s: float) -> float:
-        """Seconds the oldest unanswered pose has waited for ``agent`` (0 when none waits)."""
+        """Seconds the oldest unanswered pose has waited for ``agent``, up to the newest pose (0: none waits).
+
+        Measured to the newest pose, not to ``now_s``: the agents answer poses, so while none
+        arrives (the vehicle is silent, which has its own deadline) they cannot be late.
+        """
         since = self._waiting_since[agent]
-        return 0.0 if since is None else now_s - since
+        if since is None or self._last_pose_s is None:
+            return 0.0
+        return max(0.0, min(now_s, self._last_pose_s) - since)
 
     def vehicle_silent(self, now_s: float) -> bool:
         return self.vehicle_silence_s(now_s) > self.vehicle_timeout_s
