@@ -236,12 +236,17 @@ def test_killed_simulator_stops_the_commands_and_nothing_else_fails(graph: Fligh
         assert graph.answering(name, TIMEOUT_S), name
     graph.check_alive()
 
-    # The restarted simulator starts at take-off with sim time from 0: the flight goes on.
-    restarted = graph.start("uav_sim", {"sim.speed_factor": FAST_SPEED_FACTOR})
+    # The restarted simulator starts at take-off with sim time from 0: the flight goes on. It
+    # restarts slow, so that its stamps are still far behind the old run's when the arbiter
+    # first hears it (at speed factor 10 they could catch up within DDS discovery, and the
+    # restart would not show), then speeds up to finish the flight.
+    restarted = graph.start("uav_sim")
     graph.wait_for(lambda: bool(graph.setpoints_since(restarted)), START_TIMEOUT_S,
                    "a setpoint after the restart")
+    assert "time went back" in graph.output("arbiter")
+    faster = graph.probe.set_parameters(f"{graph.namespace}/uav_sim", {"sim.speed_factor": FAST_SPEED_FACTOR})
+    assert faster[0].successful
     final = graph.wait_status("arbiter", lambda s: s["state"] != "flying", START_TIMEOUT_S,
                               "the end of the flight", since_s=restarted)
     assert final.msg["state"] == "arrived", final.msg
-    assert "ROS time went back" in graph.output("arbiter")
     assert "vehicle heard after" in graph.output("arbiter")

@@ -49,7 +49,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
-from rclpy.clock import Clock, ClockType, TimeJump
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sar_core.errors import ConfigError
 from sar_core.grid import Cell
@@ -58,7 +58,7 @@ from sar_core.reachability import reachable_mask
 from sar_core.world import WorldConfig, build_world
 from sar_planner.goal_validation import goal_cell
 from sar_planner.strategic_agent import StrategicConfig
-from sar_ros.clock_restart import on_clock_restart
+from sar_ros.clock_restart import StaleRun, on_clock_restart
 from sar_ros.encoding import (
     Proposal,
     decode_link,
@@ -126,6 +126,7 @@ class ArbiterNode(Node):
         self.last_refusal = ""
         self.bad_messages = 0
         self._last_pose_ns = -1
+        self._stale_run = StaleRun()
         self.state_override = ""
         arbiter = self.params.get(ArbiterConfig)
         self._watch = InputWatch(arbiter.proposal_timeout_s, arbiter.vehicle_timeout_s, time.monotonic())
@@ -203,8 +204,12 @@ class ArbiterNode(Node):
             self._count_bad("pose", reason)
             return
         stamp_ns = stamp_to_ns(msg.header.stamp)
-        if stamp_ns <= self._last_pose_ns:      # stale or repeated
-            return
+        if stamp_ns <= self._last_pose_ns:      # stale or repeated, unless the pose source restarted
+            back_s = self._stale_run.restarted(stamp_ns, self._last_pose_ns)
+            if back_s is None:
+                return
+            self._on_clock_restart(back_s)
+        self._stale_run.clear()
         self._last_pose_ns = stamp_ns
         now_s = time.monotonic()
         if self._watch.vehicle_silent(now_s):
@@ -296,10 +301,10 @@ class ArbiterNode(Node):
             self.get_logger().warning(state.reason)
         return True
 
-    def _on_clock_restart(self, jump: TimeJump) -> None:
-        """ROS time went backwards: a restarted simulator stamps from 0 again."""
+    def _on_clock_restart(self, back_s: float) -> None:
+        """ROS time or the pose stamps went backwards: a restarted simulator stamps from 0 again."""
         self.get_logger().info(
-            f"ROS time went back {-jump.delta.nanoseconds / 1e9:.3f} s (a restarted clock source): "
+            f"time went back {back_s:.3f} s (a restarted clock or pose source): "
             "pose stamps start again"
         )
         self._last_pose_ns = -1

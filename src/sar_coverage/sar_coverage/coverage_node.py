@@ -33,7 +33,6 @@ from dataclasses import dataclass
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
-from rclpy.clock import TimeJump
 from rclpy.node import Node
 from sar_core.actions import action_names
 from sar_core.errors import ConfigError
@@ -45,7 +44,7 @@ from sar_core.reachability import reachable_mask
 from sar_core.world import WorldConfig, build_world, world_hash
 from sar_planner.goal_validation import goal_cell
 from sar_planner.store_config import StoreConfig
-from sar_ros.clock_restart import on_clock_restart
+from sar_ros.clock_restart import StaleRun, on_clock_restart
 from sar_ros.encoding import (
     decode_link,
     encode_proposal,
@@ -139,6 +138,7 @@ class CoverageNode(Node):
         self.refused_poses = 0
         self.last_refusal = ""
         self._last_pose_ns = -1
+        self._stale_run = StaleRun()
         self._table_saved = False
         self._published_version = -1
 
@@ -293,8 +293,12 @@ class CoverageNode(Node):
             return
         # A pose no newer than the last one answered is stale or repeated: no second answer.
         stamp_ns = stamp_to_ns(msg.header.stamp)
-        if stamp_ns <= self._last_pose_ns:
-            return
+        if stamp_ns <= self._last_pose_ns:      # stale or repeated, unless the pose source restarted
+            back_s = self._stale_run.restarted(stamp_ns, self._last_pose_ns)
+            if back_s is None:
+                return
+            self._on_clock_restart(back_s)
+        self._stale_run.clear()
         self._last_pose_ns = stamp_ns
         self._propose(msg, cell)
         if self.params.get(OnlineConfig).enabled:
@@ -313,11 +317,12 @@ class CoverageNode(Node):
             msg.header.stamp, self.action_names, row, self.agent.greedy_action(cell), cell, goal
         ))
 
-    def _on_clock_restart(self, jump: TimeJump) -> None:
+    def _on_clock_restart(self, back_s: float) -> None:
         # A restarted simulator stamps from 0 again: its poses are new, and the unpaired samples
         # of the old run must not pair with the new one's.
-        back_s = -jump.delta.nanoseconds / 1e9
-        self.get_logger().info(f"ROS time went back {back_s:.3f} s: pose stamps start again")
+        self.get_logger().info(
+            f"time went back {back_s:.3f} s (a restarted clock or pose source): pose stamps start again"
+        )
         with self._lock:
             self._last_pose_ns = -1
             self._pairer = StampPairer(self.params.get(OnlineConfig).pairing_window)

@@ -32,7 +32,6 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
-from rclpy.clock import TimeJump
 from rclpy.node import Node
 from sar_core.actions import action_names
 from sar_core.errors import ConfigError
@@ -41,7 +40,7 @@ from sar_core.qtable_store import StoreError
 from sar_core.reachability import reachable_mask
 from sar_core.rollout import FlightRecord
 from sar_core.world import WorldConfig, build_world
-from sar_ros.clock_restart import on_clock_restart
+from sar_ros.clock_restart import StaleRun, on_clock_restart
 from sar_ros.encoding import (
     encode_proposal,
     encode_status,
@@ -95,6 +94,7 @@ class StrategicNode(Node):
         self.refused_poses = 0
         self.last_refusal = ""
         self._last_pose_ns = -1
+        self._stale_run = StaleRun()
         self.proposals = 0
         self.replans = 0
         self._trainer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="strategic-train")
@@ -208,8 +208,12 @@ class StrategicNode(Node):
             return
         # A pose no newer than the last one answered is stale or repeated: no second answer.
         stamp_ns = stamp_to_ns(msg.header.stamp)
-        if stamp_ns <= self._last_pose_ns:
-            return
+        if stamp_ns <= self._last_pose_ns:      # stale or repeated, unless the pose source restarted
+            back_s = self._stale_run.restarted(stamp_ns, self._last_pose_ns)
+            if back_s is None:
+                return
+            self._on_clock_restart(back_s)
+        self._stale_run.clear()
         self._last_pose_ns = stamp_ns
         grid = self.world.grid
         cell = grid.cell_of(position_of(msg))
@@ -234,10 +238,11 @@ class StrategicNode(Node):
         self._planned_cells = set(record.cells) if plan_arrives(record) else {cell}
         self._planned_pub.publish(self.cell_poses.path(record.cells, msg.header.stamp))
 
-    def _on_clock_restart(self, jump: TimeJump) -> None:
+    def _on_clock_restart(self, back_s: float) -> None:
         # A restarted simulator stamps from 0 again: its poses are new, not stale.
-        back_s = -jump.delta.nanoseconds / 1e9
-        self.get_logger().info(f"ROS time went back {back_s:.3f} s: pose stamps start again")
+        self.get_logger().info(
+            f"time went back {back_s:.3f} s (a restarted clock or pose source): pose stamps start again"
+        )
         self._last_pose_ns = -1
         self._gate.reset()
 

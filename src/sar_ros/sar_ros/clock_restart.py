@@ -15,13 +15,57 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 
 ANY_BACKWARD_JUMP = Duration(nanoseconds=-1)
+# A duplicated or reordered pose is at most a tick or two older than the newest one; this many
+# consecutive poses more than this far behind, each newer than the one before, are a pose
+# stream that started again.
+RESTART_MARGIN_NS = 1_000_000_000
+RESTART_RUN_POSES = 5
 
 
-def on_clock_restart(node: Node, callback: Callable[[TimeJump], None]) -> JumpHandle:
-    """Call ``callback(jump)`` after every backward jump of ``node``'s ROS time.
+def on_clock_restart(node: Node, callback: Callable[[float], None]) -> JumpHandle:
+    """Call ``callback(back_s)`` after every backward jump of ``node``'s ROS time (``back_s`` > 0).
 
     Keep the returned handle for the node's life: the callback is removed when it is dropped.
     The callback runs in the executor thread that takes ``/clock``, so it must not block.
     """
     threshold = JumpThreshold(min_forward=None, min_backward=ANY_BACKWARD_JUMP, on_clock_change=False)
-    return node.get_clock().create_jump_callback(threshold, post_callback=callback)
+
+    def after_jump(jump: TimeJump) -> None:
+        callback(-jump.delta.nanoseconds / 1e9)
+
+    return node.get_clock().create_jump_callback(threshold, post_callback=after_jump)
+
+
+class StaleRun:
+    """Consecutive poses far behind the newest one taken, each newer than the one before.
+
+    Pure bookkeeping, the second line of restart detection after ``on_clock_restart``: a pose
+    source whose stamps start again while the node's ROS time does not jump back (a node on
+    wall time beside a restarted simulator, or the new /clock reaching the node after its
+    poses) would otherwise have every pose refused as stale until the new run's stamps pass
+    the old run's. A duplicated or reordered pose is at most a tick or two old;
+    ``RESTART_RUN_POSES`` increasing poses more than ``RESTART_MARGIN_NS`` behind are a stream
+    that started again. Call ``clear`` whenever a pose is taken as new.
+    """
+
+    def __init__(self, length: int = RESTART_RUN_POSES, margin_ns: int = RESTART_MARGIN_NS) -> None:
+        self.length = length
+        self.margin_ns = margin_ns
+        self.clear()
+
+    def clear(self) -> None:
+        self._count = 0
+        self._previous_ns: int | None = None
+
+    def restarted(self, stamp_ns: int, newest_ns: int) -> float | None:
+        """A stale pose stamped ``stamp_ns``: seconds the stream went back if it restarted, else None."""
+        if stamp_ns >= newest_ns - self.margin_ns:
+            self.clear()
+            return None
+        increasing = self._previous_ns is not None and stamp_ns > self._previous_ns
+        self._count = self._count + 1 if increasing else 1
+        self._previous_ns = stamp_ns
+        if self._count < self.length:
+            return None
+        self.clear()
+        return (newest_ns - stamp_ns) / 1e9

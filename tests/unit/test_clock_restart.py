@@ -1,0 +1,34 @@
+"""sar_ros.clock_restart.StaleRun: a pose stream that started again, seen in the stamps themselves."""
+
+from __future__ import annotations
+
+import pytest
+from sar_ros.clock_restart import StaleRun
+
+S = 1_000_000_000
+
+
+def test_a_run_of_increasing_poses_far_behind_is_a_restarted_stream() -> None:
+    run = StaleRun(length=3)
+    newest = 15 * S
+    assert run.restarted(100_000_000, newest) is None
+    assert run.restarted(200_000_000, newest) is None
+    assert run.restarted(300_000_000, newest) == pytest.approx(14.7)
+
+
+@pytest.mark.parametrize("stamps", [
+    [15 * S - 1, 15 * S - 2, 15 * S - 3, 15 * S - 4],         # reordered or repeated: close behind
+    [1 * S, 1 * S, 1 * S, 1 * S],                              # one old pose replayed again and again
+    [3 * S, 2 * S, 1 * S, 0],                                  # old poses, going further back
+])
+def test_duplicates_and_reordered_or_replayed_poses_are_no_restart(stamps: list[int]) -> None:
+    run = StaleRun(length=3)
+    assert [run.restarted(s, 15 * S) for s in stamps] == [None] * len(stamps)
+
+
+def test_a_pose_taken_in_between_starts_the_run_again() -> None:
+    run = StaleRun(length=3)
+    run.restarted(100_000_000, 15 * S)
+    run.restarted(200_000_000, 15 * S)
+    run.clear()                                  # the node took a new pose meanwhile
+    assert run.restarted(300_000_000, 15 * S) is None
