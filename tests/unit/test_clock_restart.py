@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from sar_ros.clock_restart import StaleRun
+from sar_ros.clock_restart import StaleRun, StampOrder
 
 S = 1_000_000_000
 
@@ -32,3 +32,14 @@ def test_a_pose_taken_in_between_starts_the_run_again() -> None:
     run.restarted(200_000_000, 15 * S)
     run.clear()                                  # the node took a new pose meanwhile
     assert run.restarted(300_000_000, 15 * S) is None
+
+
+def test_stamp_order_refuses_stale_poses_and_starts_again_on_a_restarted_stream() -> None:
+    order = StampOrder()
+    assert order.take(10 * S) and order.take(11 * S)
+    assert order.restart_of(11 * S) is None and not order.take(11 * S)     # repeated
+    assert order.restart_of(10 * S) is None and not order.take(10 * S)     # reordered
+    backs = [order.restart_of(stamp) for stamp in (1, 2, 3, 4, 5)]         # a stream from 0 again
+    assert backs[:4] == [None] * 4 and backs[4] == pytest.approx(11.0)
+    order.reset()                                                          # the node starts again
+    assert order.take(5) and order.newest_ns == 5

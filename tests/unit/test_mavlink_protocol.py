@@ -414,6 +414,41 @@ def test_in_progress_stops_the_retries_until_the_final_ack() -> None:
     assert protocol.step.startswith("taking off")
 
 
+def test_temporarily_rejected_is_tried_again_until_accepted() -> None:
+    answers = {0: mavlink.MAV_RESULT_TEMPORARILY_REJECTED, 1: mavlink.MAV_RESULT_TEMPORARILY_REJECTED}
+
+    def ack(msg: Any) -> int:
+        if msg.command != mavlink.MAV_CMD_DO_SET_MODE:
+            return mavlink.MAV_RESULT_ACCEPTED
+        return answers.get(msg.confirmation, mavlink.MAV_RESULT_ACCEPTED)   # "later", twice
+
+    protocol, advance = scripted_autopilot(ack)
+    sent: list[Any] = []
+    now_s = 0.0
+    while protocol.step != "arming":
+        now_s = round(now_s + DT_S, 6)
+        sent += advance(now_s)
+        assert now_s < 5.0 and protocol.state is not BridgeState.FAILED, protocol.last_error
+    tries = [m for m in sent if m.get_type() == "COMMAND_LONG" and m.command == mavlink.MAV_CMD_DO_SET_MODE]
+    assert [m.confirmation for m in tries] == [0, 1, 2]
+
+
+def test_temporarily_rejected_until_the_deadline_fails_naming_the_result() -> None:
+    def ack(msg: Any) -> int:
+        if msg.command == mavlink.MAV_CMD_DO_SET_MODE:
+            return mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+        return mavlink.MAV_RESULT_ACCEPTED
+
+    protocol, advance = scripted_autopilot(ack)
+    now_s = 0.0
+    while protocol.state is not BridgeState.FAILED:
+        now_s = round(now_s + DT_S, 6)
+        advance(now_s)
+        assert now_s < 10.0
+    expected = "MAV_CMD_DO_SET_MODE refused: MAV_RESULT_TEMPORARILY_REJECTED 5 times within 1.0 s"
+    assert protocol.last_error == expected
+
+
 def test_an_optional_command_refused_is_a_warning_only() -> None:
     def ack(msg: Any) -> int:
         if msg.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:

@@ -58,7 +58,7 @@ from sar_core.reachability import reachable_mask
 from sar_core.world import WorldConfig, build_world
 from sar_planner.goal_validation import goal_cell
 from sar_planner.strategic_agent import StrategicConfig
-from sar_ros.clock_restart import StaleRun, on_clock_restart
+from sar_ros.clock_restart import StampOrder, on_clock_restart
 from sar_ros.encoding import (
     Proposal,
     decode_link,
@@ -125,8 +125,7 @@ class ArbiterNode(Node):
         self.refused_goals = 0
         self.last_refusal = ""
         self.bad_messages = 0
-        self._last_pose_ns = -1
-        self._stale_run = StaleRun()
+        self._stamps = StampOrder()             # the pose stamps taken: stale ones are refused
         self.state_override = ""
         arbiter = self.params.get(ArbiterConfig)
         self._watch = InputWatch(arbiter.proposal_timeout_s, arbiter.vehicle_timeout_s, time.monotonic())
@@ -204,13 +203,11 @@ class ArbiterNode(Node):
             self._count_bad("pose", reason)
             return
         stamp_ns = stamp_to_ns(msg.header.stamp)
-        if stamp_ns <= self._last_pose_ns:      # stale or repeated, unless the pose source restarted
-            back_s = self._stale_run.restarted(stamp_ns, self._last_pose_ns)
-            if back_s is None:
-                return
+        back_s = self._stamps.restart_of(stamp_ns)
+        if back_s is not None:
             self._on_clock_restart(back_s)
-        self._stale_run.clear()
-        self._last_pose_ns = stamp_ns
+        if not self._stamps.take(stamp_ns):     # stale or repeated
+            return
         now_s = time.monotonic()
         if self._watch.vehicle_silent(now_s):
             # What the vehicle did meanwhile is unknown: decide from where it is now.
@@ -307,7 +304,7 @@ class ArbiterNode(Node):
             f"time went back {back_s:.3f} s (a restarted clock or pose source): "
             "pose stamps start again"
         )
-        self._last_pose_ns = -1
+        self._stamps.reset()
         self._watch.restart_stamps()
         self._book.restart_stamps()
         self.tracker.forget_link_samples()

@@ -44,7 +44,7 @@ from sar_core.reachability import reachable_mask
 from sar_core.world import WorldConfig, build_world, world_hash
 from sar_planner.goal_validation import goal_cell
 from sar_planner.store_config import StoreConfig
-from sar_ros.clock_restart import StaleRun, on_clock_restart
+from sar_ros.clock_restart import StampOrder, on_clock_restart
 from sar_ros.encoding import (
     decode_link,
     encode_proposal,
@@ -137,8 +137,7 @@ class CoverageNode(Node):
         self.bad_messages = 0
         self.refused_poses = 0
         self.last_refusal = ""
-        self._last_pose_ns = -1
-        self._stale_run = StaleRun()
+        self._stamps = StampOrder()             # the pose stamps taken: stale ones are refused
         self._table_saved = False
         self._published_version = -1
 
@@ -293,13 +292,11 @@ class CoverageNode(Node):
             return
         # A pose no newer than the last one answered is stale or repeated: no second answer.
         stamp_ns = stamp_to_ns(msg.header.stamp)
-        if stamp_ns <= self._last_pose_ns:      # stale or repeated, unless the pose source restarted
-            back_s = self._stale_run.restarted(stamp_ns, self._last_pose_ns)
-            if back_s is None:
-                return
+        back_s = self._stamps.restart_of(stamp_ns)
+        if back_s is not None:
             self._on_clock_restart(back_s)
-        self._stale_run.clear()
-        self._last_pose_ns = stamp_ns
+        if not self._stamps.take(stamp_ns):     # stale or repeated
+            return
         self._propose(msg, cell)
         if self.params.get(OnlineConfig).enabled:
             with self._lock:
@@ -324,7 +321,7 @@ class CoverageNode(Node):
             f"time went back {back_s:.3f} s (a restarted clock or pose source): pose stamps start again"
         )
         with self._lock:
-            self._last_pose_ns = -1
+            self._stamps.reset()
             self._pairer = StampPairer(self.params.get(OnlineConfig).pairing_window)
         self._gate.reset()
 

@@ -40,7 +40,7 @@ from sar_core.qtable_store import StoreError
 from sar_core.reachability import reachable_mask
 from sar_core.rollout import FlightRecord
 from sar_core.world import WorldConfig, build_world
-from sar_ros.clock_restart import StaleRun, on_clock_restart
+from sar_ros.clock_restart import StampOrder, on_clock_restart
 from sar_ros.encoding import (
     encode_proposal,
     encode_status,
@@ -93,8 +93,7 @@ class StrategicNode(Node):
         self.refused_goals = 0
         self.refused_poses = 0
         self.last_refusal = ""
-        self._last_pose_ns = -1
-        self._stale_run = StaleRun()
+        self._stamps = StampOrder()             # the pose stamps taken: stale ones are refused
         self.proposals = 0
         self.replans = 0
         self._trainer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="strategic-train")
@@ -208,13 +207,11 @@ class StrategicNode(Node):
             return
         # A pose no newer than the last one answered is stale or repeated: no second answer.
         stamp_ns = stamp_to_ns(msg.header.stamp)
-        if stamp_ns <= self._last_pose_ns:      # stale or repeated, unless the pose source restarted
-            back_s = self._stale_run.restarted(stamp_ns, self._last_pose_ns)
-            if back_s is None:
-                return
+        back_s = self._stamps.restart_of(stamp_ns)
+        if back_s is not None:
             self._on_clock_restart(back_s)
-        self._stale_run.clear()
-        self._last_pose_ns = stamp_ns
+        if not self._stamps.take(stamp_ns):     # stale or repeated
+            return
         grid = self.world.grid
         cell = grid.cell_of(position_of(msg))
         if self.world.occupied[cell]:
@@ -243,7 +240,7 @@ class StrategicNode(Node):
         self.get_logger().info(
             f"time went back {back_s:.3f} s (a restarted clock or pose source): pose stamps start again"
         )
-        self._last_pose_ns = -1
+        self._stamps.reset()
         self._gate.reset()
 
     def _refuse_pose(self, reason: str) -> None:

@@ -69,3 +69,35 @@ class StaleRun:
             return None
         self.clear()
         return (newest_ns - stamp_ns) / 1e9
+
+
+
+class StampOrder:
+    """The newest pose stamp a node took: which poses are new, and which restart the stream.
+
+    A node asks ``restart_of`` first (and starts its stamp order again when it answers), then
+    ``take``: a pose no newer than the newest one taken is stale or repeated, and refused.
+    """
+
+    def __init__(self) -> None:
+        self.newest_ns = -1
+        self._stale_run = StaleRun()
+
+    def restart_of(self, stamp_ns: int) -> float | None:
+        """Seconds the pose stream went back if the pose stamped ``stamp_ns`` restarts it, else None."""
+        if stamp_ns > self.newest_ns:
+            return None
+        return self._stale_run.restarted(stamp_ns, self.newest_ns)
+
+    def take(self, stamp_ns: int) -> bool:
+        """True (and the newest stamp now) if ``stamp_ns`` is newer than every stamp taken."""
+        if stamp_ns <= self.newest_ns:
+            return False
+        self.newest_ns = stamp_ns
+        self._stale_run.clear()
+        return True
+
+    def reset(self) -> None:
+        """Start again (a restarted clock or pose source): the next pose is new, whatever its stamp."""
+        self.newest_ns = -1
+        self._stale_run.clear()

@@ -152,6 +152,7 @@ class _PendingCommand:
     attempts: int = 0
     result: int | None = None
     in_progress: bool = False
+    rejected: int = 0   # MAV_RESULT_TEMPORARILY_REJECTED answers so far
 
 
 @dataclass
@@ -642,8 +643,11 @@ class FlightProtocol:
     def _command(self, command: int, *params: float, required: bool = True) -> Step:
         """Send ``command`` until its COMMAND_ACK arrives; True if accepted.
 
-        A refusal or a missing ACK raises FlightError when ``required``, else it is logged
-        and False is returned.
+        ``MAV_RESULT_TEMPORARILY_REJECTED`` means "try again later" (PX4 answers it to an
+        OFFBOARD switch before it counts the setpoint stream, for example after packet loss
+        broke the stream): the command is sent again every ``command_retry_s`` until the
+        deadline. Any other refusal, or no ACK by the deadline, raises FlightError when
+        ``required``, else it is logged and False is returned.
         """
         assert self.autopilot is not None
         config = self.config
@@ -656,14 +660,23 @@ class FlightProtocol:
                     return True
                 if pending.result == mavlink.MAV_RESULT_IN_PROGRESS:
                     pending.result, pending.in_progress = None, True
+                elif pending.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED:
+                    pending.result = None
+                    pending.rejected += 1
                 elif pending.result is not None:
                     text = f"{pending.name} refused: {enum_name('MAV_RESULT', pending.result)}"
                     return self._command_failed(text, required)
                 if self._now - pending.started_s > config.command_timeout_s:
-                    text = (
-                        f"no COMMAND_ACK for {pending.name} within {config.command_timeout_s} s "
-                        f"({pending.attempts} attempts)"
-                    )
+                    if pending.rejected:
+                        text = (
+                            f"{pending.name} refused: MAV_RESULT_TEMPORARILY_REJECTED {pending.rejected} "
+                            f"times within {config.command_timeout_s} s"
+                        )
+                    else:
+                        text = (
+                            f"no COMMAND_ACK for {pending.name} within {config.command_timeout_s} s "
+                            f"({pending.attempts} attempts)"
+                        )
                     return self._command_failed(text, required)
                 resend = (
                     pending.last_sent_s is None or self._now - pending.last_sent_s >= config.command_retry_s
