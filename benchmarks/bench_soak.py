@@ -48,7 +48,14 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests" / "ros"))   # the harness of the real-DDS tests
 
 from helpers import Probe, link_flood  # noqa: E402
-from helpers.flight_graph import SMALL_WORLD, FlightGraph, small_world  # noqa: E402
+from helpers.flight_graph import (  # noqa: E402
+    MISSION_NODES,
+    SMALL_WORLD,
+    SMALL_WORLD_ON_SIM_TIME,
+    FlightGraph,
+    flight_parameters,
+    small_world,
+)
 from helpers.mission_loop import MissionLoop, growth, node_stats  # noqa: E402
 from helpers.procfs import children, pids_with_argument, rss_kib, thread_count  # noqa: E402
 from sar_core.reachability import reachable_mask  # noqa: E402
@@ -56,15 +63,9 @@ from sar_core.scenario import load_scenario  # noqa: E402
 from sar_tools.mission import Mission, MissionSpec, fly, new_context  # noqa: E402
 
 SCENARIO = "900mhz-5pct"
-COMMON = {**SMALL_WORLD, "use_sim_time": True}
 SPEED_FACTOR = 10.0
-PARAMETERS = {
-    "uav_sim": {**COMMON, "sim.speed_factor": SPEED_FACTOR},
-    "strategic_agent": COMMON,
-    "coverage_agent": COMMON,
-    "arbiter": {**COMMON, "mission.max_steps": 200},
-}
-NODES = ("uav_sim", "strategic_agent", "coverage_agent", "arbiter")
+PARAMETERS = flight_parameters(SPEED_FACTOR)
+NODES = MISSION_NODES
 WORLD = small_world(SCENARIO)
 GOALS = ((9, 9, 1), (0, 12, 1), (12, 0, 1), (14, 6, 1))
 FAULT_GOALS = ((19, 19, 1), (0, 19, 1))
@@ -241,7 +242,7 @@ def _silence(text: str, who: str) -> float:
 
 
 def faults(rounds: int, log_dir: Path) -> dict[str, Any]:
-    slow = {**PARAMETERS, "uav_sim": {**COMMON, "sim.speed_factor": FAULT_SPEED_FACTOR}}
+    slow = flight_parameters(FAULT_SPEED_FACTOR)
     probe = Probe("bench_soak_faults")
     graph = new_graph(probe, log_dir, "faults", slow)
     figures: dict[str, dict[str, list[float]]] = {
@@ -306,7 +307,7 @@ def runner_missions(count: int, log_dir: Path) -> dict[str, Any]:
     namespace = f"/bench_soak_runner_{me}"
     for index in range(count):
         goal = WORLD.grid.cell_center_m(GOALS[index % len(GOALS)])
-        spec = MissionSpec(scenario, tuple(float(v) for v in goal), namespace, common=COMMON,
+        spec = MissionSpec(scenario, tuple(float(v) for v in goal), namespace, common=SMALL_WORLD_ON_SIM_TIME,
                            parameters={"uav_sim": {"sim.speed_factor": SPEED_FACTOR}})
         started = time.monotonic()
         mission = Mission(spec, log_dir / f"runner-{index}")

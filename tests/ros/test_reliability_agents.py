@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -434,18 +433,6 @@ def test_corrupt_stored_table_is_retrained_and_the_agent_proposes(graph: Graph, 
         assert (tmp_path / f"strategic-{_goal_key(goal)}.qtab").stat().st_size > 48
     finally:
         graph.probe.set_parameters(name, {"store.directory": ""})
-
-
-@pytest.fixture
-def read_only_dir(tmp_path: Path) -> Iterator[Path]:
-    """A directory on a read-only tmpfs (needs root: mount)."""
-    directory = tmp_path / "ro"
-    directory.mkdir()
-    subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k,ro", "tmpfs", str(directory)], check=True)
-    try:
-        yield directory
-    finally:
-        subprocess.run(["umount", "-l", str(directory)], check=True)
 
 
 def test_read_only_store_keeps_the_table_in_memory_and_the_agent_proposes(

@@ -8,7 +8,6 @@ status, and none ends a flight. Same processes and probe as test_reliability_age
 from __future__ import annotations
 
 import json
-import subprocess
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -139,37 +138,26 @@ def _warnings(text: str) -> list[str]:
     return [line for line in text.splitlines() if line.startswith("[WARN]")]
 
 
-def test_corrupt_stored_table_is_warned_about(graph: Graph, tmp_path: Path) -> None:
-    goal = (8, 9, 1)
-    (tmp_path / f"strategic-{'_'.join(map(str, goal))}.qtab").write_bytes(b"not a table")
+def _table_with_store(graph: Graph, goal: tuple[int, int, int], directory: Path) -> None:
+    """The strategic agent's table for ``goal`` with its store at ``directory``; then no store again."""
     name = graph.strategic.full_name
-    assert graph.probe.set_parameters(name, {"store.directory": str(tmp_path)})[0].successful
+    assert graph.probe.set_parameters(name, {"store.directory": str(directory)})[0].successful
     try:
         graph.strategic_ready_for(goal)
     finally:
         graph.probe.set_parameters(name, {"store.directory": ""})
+
+
+def test_corrupt_stored_table_is_warned_about(graph: Graph, tmp_path: Path) -> None:
+    goal = (8, 9, 1)
+    (tmp_path / f"strategic-{'_'.join(map(str, goal))}.qtab").write_bytes(b"not a table")
+    _table_with_store(graph, goal, tmp_path)
     assert any("corrupt" in line for line in _warnings(graph.strategic.process.output()))
-
-
-@pytest.fixture
-def read_only_dir(tmp_path: Path) -> Iterator[Path]:
-    directory = tmp_path / "ro"
-    directory.mkdir()
-    subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k,ro", "tmpfs", str(directory)], check=True)
-    try:
-        yield directory
-    finally:
-        subprocess.run(["umount", "-l", str(directory)], check=True)
 
 
 def test_unwritable_store_is_warned_about_and_flagged_in_status(graph: Graph, read_only_dir: Path) -> None:
     goal = (8, 8, 1)
-    name = graph.strategic.full_name
-    assert graph.probe.set_parameters(name, {"store.directory": str(read_only_dir)})[0].successful
-    try:
-        graph.strategic_ready_for(goal)
-    finally:
-        graph.probe.set_parameters(name, {"store.directory": ""})
+    _table_with_store(graph, goal, read_only_dir)
     assert any("read-only file system" in line for line in _warnings(graph.strategic.process.output()))
     status = graph.strategic.status()
     assert json.loads(status.get("table_saved", "true")) is False, status

@@ -31,19 +31,13 @@ from pathlib import Path
 
 import pytest
 from helpers import Probe
-from helpers.flight_graph import SMALL_WORLD, FlightGraph, small_world
+from helpers.flight_graph import FlightGraph, flight_parameters, small_world
 from sar_core.reachability import reachable_mask
 
 SCENARIO = "900mhz-5pct"
-COMMON = {**SMALL_WORLD, "use_sim_time": True}
 SLOW_SPEED_FACTOR = 1.0     # a cell every 0.67 s of wall time while a fault is injected
 FAST_SPEED_FACTOR = 10.0    # to finish a flight
-PARAMETERS = {
-    "uav_sim": {**COMMON, "sim.speed_factor": SLOW_SPEED_FACTOR},
-    "strategic_agent": COMMON,
-    "coverage_agent": COMMON,
-    "arbiter": {**COMMON, "mission.max_steps": 200},
-}
+PARAMETERS = flight_parameters(SLOW_SPEED_FACTOR)
 START_TIMEOUT_S = 60.0      # a node start on a loaded 2-core machine (imports, world, table)
 TIMEOUT_S = 15.0
 DETECTION_BOUND_S = 1.0     # issue 7: the arbiter falls back within 1 s

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import pytest
 from helpers import Probe, link_flood
-from helpers.flight_graph import SMALL_WORLD, FlightGraph, small_world
+from helpers.flight_graph import MISSION_NODES, SMALL_WORLD, FlightGraph, flight_parameters, small_world
 from helpers.mission_loop import MissionLoop, growth, node_stats
 from helpers.procfs import pids_with_argument, rss_kib
 from sar_arbiter.decision import ArbiterConfig
@@ -36,14 +36,8 @@ from sar_core.reachability import reachable_mask
 
 SCENARIO = "900mhz-5pct"
 NAMESPACE = f"/soak_{os.getpid()}"
-COMMON = {**SMALL_WORLD, "use_sim_time": True}
-PARAMETERS = {
-    "uav_sim": {**COMMON, "sim.speed_factor": 10.0},
-    "strategic_agent": COMMON,
-    "coverage_agent": COMMON,
-    "arbiter": {**COMMON, "mission.max_steps": 200},
-}
-NODES = ("uav_sim", "strategic_agent", "coverage_agent", "arbiter")
+PARAMETERS = flight_parameters(speed_factor=10.0)
+NODES = MISSION_NODES
 WORLD = small_world(SCENARIO)
 GOALS = ((9, 9, 1), (0, 12, 1), (12, 0, 1), (14, 6, 1))
 assert all(reachable_mask(WORLD)[g] for g in GOALS)

@@ -51,6 +51,21 @@ SMALL_WORLD = {
 second, so that a node starts (or restarts) in seconds; flights across it take up to 40 moves."""
 
 
+SMALL_WORLD_ON_SIM_TIME = {**SMALL_WORLD, "use_sim_time": True}
+MISSION_NODES = tuple(NODE_PACKAGES)
+
+
+def flight_parameters(speed_factor: float) -> dict[str, dict[str, Any]]:
+    """Per-node parameters of a flight over ``SMALL_WORLD`` on sim time, the sim at ``speed_factor``."""
+    return {
+        "uav_sim": {**SMALL_WORLD_ON_SIM_TIME, "sim.speed_factor": speed_factor},
+        "strategic_agent": SMALL_WORLD_ON_SIM_TIME,
+        "coverage_agent": SMALL_WORLD_ON_SIM_TIME,
+        # 40 moves at most cross the world: a flight that takes 200 has gone wrong.
+        "arbiter": {**SMALL_WORLD_ON_SIM_TIME, "mission.max_steps": 200},
+    }
+
+
 def small_world(scenario: str) -> World:
     """``SMALL_WORLD`` over the scenario's own world section, as the nodes build it."""
     flat = dict(load_scenario(scenario).flat)
