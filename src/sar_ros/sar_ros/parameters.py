@@ -162,13 +162,14 @@ def check_no_unknown_overrides(node: Node, sections: Sequence[ConfigSection]) ->
     """
     # rclpy exposes no public accessor for the overrides it was started with.
     overrides: Mapping[str, Parameter] = getattr(node, "_parameter_overrides", {})
+    fields_of = {section.prefix: _fields_by_name(section.cls, section.prefix) for section in sections}
     for name in sorted(overrides):
         reason = unknown_section_reason(name)
         if reason is not None:
             # Another program's section is possible in a shared file: a warning, not a refusal.
             node.get_logger().warning(f"parameter {name} is ignored: not {reason}")
         for section in sections:
-            fields = _fields_by_name(section.cls, section.prefix)
+            fields = fields_of[section.prefix]
             if not name.startswith(section.prefix) or name in fields:
                 continue
             close = difflib.get_close_matches(name, list(fields), n=1)
