@@ -145,7 +145,9 @@ class ArbiterNode(Node):
         self._goal_pub = self.create_publisher(PoseStamped, topics.GOAL_CURRENT, LATCHED_QOS)
         radio_map = shared_radio_map(self, self.world, radio)
         now = self.get_clock().now().to_msg()
-        self._markers_pub.publish(world_markers(now, self.world, radio_map.snr_db, radio.snr_threshold_db))
+        self._markers_pub.publish(world_markers(
+            now, self.world, radio_map.snr_db, radio.snr_threshold_db, arbiter.marker_max_cells
+        ))
 
         self.create_subscription(PoseStamped, topics.GOAL, self._on_goal, COMMAND_QOS)
         self.create_subscription(PoseStamped, topics.POSE, self._on_pose, SENSOR_QOS)

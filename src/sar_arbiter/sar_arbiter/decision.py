@@ -127,10 +127,15 @@ class ArbiterConfig:
         "no setpoint is sent (longer than the pose period)", "s",
         min_value=0.0, min_exclusive=True, max_value=60.0,
     )
+    marker_max_cells: int = spec(
+        100_000, "Node: most cubes per kind (obstacles, terrain, coverage holes) in the latched "
+        "markers; a kind with more is thinned to every n-th cell (0: every cell)", "cells",
+        min_value=0, max_value=100_000_000,
+    )
 
     def __post_init__(self) -> None:
         check_fields(self, "arbiter.")
-        for name in ("detour_budget_steps", "detour_step_cost"):
+        for name in ("detour_budget_steps", "detour_step_cost", "marker_max_cells"):
             if not _is_whole(getattr(self, name)):
                 raise ConfigError(f"arbiter.{name}", getattr(self, name), "a whole number")
 

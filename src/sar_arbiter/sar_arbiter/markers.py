@@ -2,7 +2,10 @@
 
 Built once from the world and the radio model's map (both deterministic from the
 parameters), published latched on ``markers``. Cells are drawn as one CUBE_LIST per
-kind, so that RViz renders tens of thousands of cells in one draw call.
+kind, so that RViz renders tens of thousands of cells in one draw call. A kind with more
+than ``max_cells`` cells is thinned to every n-th cell (C order), because one Python
+``Point`` per cell costs about 180 B and a few microseconds: at 25 km^2 the 2.3 M cells of
+the three kinds took 420 MB and minutes of the arbiter's start-up (docs/learning.md "Scale").
 """
 
 from __future__ import annotations
@@ -47,6 +50,14 @@ def _cube_list(
     return marker
 
 
+def thinned(cells: npt.NDArray[np.int64], max_cells: int) -> npt.NDArray[np.int64]:
+    """``cells`` itself when it has at most ``max_cells`` rows, else every n-th row with the
+    smallest n that leaves at most ``max_cells`` (0: no limit)."""
+    if max_cells <= 0 or cells.shape[0] <= max_cells:
+        return cells
+    return cells[:: -(-cells.shape[0] // max_cells)]
+
+
 def obstacle_cells(world: World) -> npt.NDArray[np.int64]:
     """[N, 3] occupied cells that stand above the terrain surface (obstacle columns)."""
     nz = world.grid.shape[2]
@@ -66,17 +77,20 @@ def terrain_cells(world: World) -> npt.NDArray[np.int64]:
 
 
 def world_markers(
-    stamp: Time, world: World, snr_db: npt.NDArray[np.floating], snr_threshold_db: float
+    stamp: Time, world: World, snr_db: npt.NDArray[np.floating], snr_threshold_db: float,
+    max_cells: int = 0,
 ) -> MarkerArray:
-    """Obstacles, terrain surface, base station mast and the free cells in outage."""
+    """Obstacles, terrain surface, base station mast and the free cells in outage; each kind
+    of cell ``thinned`` to at most ``max_cells`` cubes (0: every cell)."""
     cell_m = world.grid.cell_size_m
     with np.errstate(invalid="ignore"):
         outage = np.argwhere(~world.occupied & (snr_db < snr_threshold_db))
-    markers = [
-        _cube_list(stamp, "obstacles", obstacle_cells(world), cell_m, OBSTACLE_RGBA),
-        _cube_list(stamp, "terrain", terrain_cells(world), cell_m, TERRAIN_RGBA),
-        _cube_list(stamp, "coverage_holes", outage, cell_m, OUTAGE_RGBA),
-    ]
+    kinds = (
+        ("obstacles", obstacle_cells(world), OBSTACLE_RGBA),
+        ("terrain", terrain_cells(world), TERRAIN_RGBA),
+        ("coverage_holes", outage, OUTAGE_RGBA),
+    )
+    markers = [_cube_list(stamp, ns, thinned(cells, max_cells), cell_m, rgba) for ns, cells, rgba in kinds]
     bs = Marker()
     bs.header.frame_id = MAP_FRAME
     bs.header.stamp = stamp
