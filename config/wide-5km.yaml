@@ -39,5 +39,6 @@
     coverage:
       max_steps: 2000          # band table: step cap of one training episode, moves
       goal_max_steps: 2500     # goal table: step cap of one training episode, moves
+      band_table_at_start: false # goal tables only serve proposals: no band table at start (2.5 M states)
     mission:
       max_steps: 5000          # step cap of one flight, moves

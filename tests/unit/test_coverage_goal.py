@@ -255,6 +255,7 @@ def test_bad_goals_are_refused_and_change_nothing(goal, start, field) -> None:
         ({"goal_max_steps": 0}, "coverage.goal_max_steps"),
         ({"goal_start_fraction": 1.5}, "coverage.goal_start_fraction"),
         ({"outage_penalty_reference_steps": -1.0}, "coverage.outage_penalty_reference_steps"),
+        ({"goal_conditioned": False, "band_table_at_start": False}, "coverage.band_table_at_start"),
     ],
 )
 def test_bad_goal_config_is_refused(kwargs, field) -> None:

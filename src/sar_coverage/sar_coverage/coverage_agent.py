@@ -204,6 +204,10 @@ class CoverageConfig(QLearningConfig):
         0.25, "Goal table: share of the episodes that start at the flight's start cell (the rest start "
         "in random cells connected to the goal)", "", min_value=0.0, max_value=1.0,
     )
+    band_table_at_start: bool = spec(
+        True, "Node: train (or load) the band table at start; false (only with goal_conditioned true, "
+        "where proposals come from goal tables only) skips it: the node is idle at once",
+    )
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -214,6 +218,11 @@ class CoverageConfig(QLearningConfig):
         check_connectivity(self.connectivity, self.PREFIX + "connectivity")
         if not self.step_penalty < 0.0:
             raise ConfigError(self.PREFIX + "step_penalty", self.step_penalty, "a number < 0")
+        if not (self.band_table_at_start or self.goal_conditioned):
+            raise ConfigError(
+                self.PREFIX + "band_table_at_start", False,
+                "true when coverage.goal_conditioned is false (the band table is the only one then)",
+            )
         if self.goal_conditioned:
             # Every cycle of moves must cost, or the undiscounted goal table has no optimum.
             for name in ("outage_penalty", "blocked_penalty"):

@@ -7,7 +7,8 @@ with types, QoS and rates).
 
 * At start the band's table is trained (or loaded from the Q-table store when
   ``store.directory`` is set) on a worker thread; ``status`` says ``training`` until it is
-  ready, then ``idle``. Proposals start once the table is ready.
+  ready, then ``idle``. Proposals start once the table is ready. With
+  ``coverage.band_table_at_start`` false (goal tables only) the node is ``idle`` at once.
 * A goal on ``goal/current`` (checked by the arbiter; one that fails the check on this node's
   world is ignored, the strategic agent reports it) makes the worker train the goal table
   (``CoverageAgent.set_goal``, from the UAV's current cell, on the current radio-map estimate;
@@ -207,6 +208,11 @@ class CoverageNode(Node):
             self._publish_version()
 
     def _train_or_load(self) -> None:
+        if not self.agent.config.band_table_at_start:
+            # Goal-conditioned: proposals come from goal tables only, so the band table would
+            # serve nobody (at 25 km^2 its training took most of the stack's start-up).
+            self._table_source = "none (coverage.band_table_at_start false)"
+            return
         store_dir = self.params.get(StoreConfig).directory
         if not store_dir:
             training = self.agent.train()
