@@ -5,7 +5,8 @@ Encodings (docs/ros-sim.md):
 * a *named vector* is a ``sensor_msgs/JointState`` used as a stamped ``{name: value}``
   record: ``name[i]`` labels ``position[i]``;
 * ``link``: a named vector with names ``["snr_db", "rsrp_dbm"]``, stamped with the stamp
-  of the pose it was measured at;
+  of the pose it was measured at; in a network (``radio.sites_file``) also ``sinr_db`` and
+  ``serving_cell`` (the serving sector's row of the sites file, a whole number);
 * a *proposal*: names = action names, position = Q-values of all actions, effort = 1.0 for
   the proposed action and 0.0 elsewhere, velocity = the state it answers as six whole
   numbers: the cell of the pose ``[i, j, k]`` then the goal cell ``[gi, gj, gk]``; stamped
@@ -39,6 +40,8 @@ from sar_ros.topics import BASE_FRAME, MAP_FRAME
 
 NS_PER_S = 1_000_000_000
 LINK_NAMES: tuple[str, str] = ("snr_db", "rsrp_dbm")
+# Entries of ``link`` in a network only (issue 13): absent for the paper's single site.
+LINK_NETWORK_NAMES: tuple[str, str] = ("sinr_db", "serving_cell")
 
 
 def stamp_to_ns(stamp: Time) -> int:
@@ -79,15 +82,32 @@ def decode_named_vector(msg: JointState) -> dict[str, float]:
 
 @dataclass(frozen=True)
 class LinkSample:
-    """Link quality measured at the UAV: SNR (dB) and RSRP (dBm) at the pose stamped ``stamp_ns``."""
+    """Link quality measured at the UAV: SNR (dB) and RSRP (dBm) at the pose stamped ``stamp_ns``;
+    in a network also the serving sector's SINR (dB, NaN without a network) and index (-1 without)."""
 
     stamp_ns: int
     snr_db: float
     rsrp_dbm: float
+    sinr_db: float = math.nan
+    serving_cell: int = -1
+
+    def quality_db(self, quantity: str) -> float:
+        """The entry that decides outage (``sar_core.link_quality.quality_name``): SINR or SNR."""
+        return self.sinr_db if quantity == "sinr_db" else self.snr_db
 
 
-def encode_link(stamp: Time, snr_db: float, rsrp_dbm: float) -> JointState:
-    return encode_named_vector(stamp, LINK_NAMES, (snr_db, rsrp_dbm))
+def encode_link(
+    stamp: Time, snr_db: float, rsrp_dbm: float,
+    sinr_db: float | None = None, serving_cell: int | None = None,
+) -> JointState:
+    """The ``link`` message; ``sinr_db`` and ``serving_cell`` are given together, in a network."""
+    if (sinr_db is None) != (serving_cell is None):
+        raise ConfigError("serving_cell", serving_cell, "given together with sinr_db (a network)")
+    if sinr_db is None:
+        return encode_named_vector(stamp, LINK_NAMES, (snr_db, rsrp_dbm))
+    return encode_named_vector(
+        stamp, LINK_NAMES + LINK_NETWORK_NAMES, (snr_db, rsrp_dbm, sinr_db, float(serving_cell))
+    )
 
 
 def _check_frame(msg: JointState, frame_id: str) -> None:
@@ -109,7 +129,22 @@ def decode_link(msg: JointState) -> LinkSample:
         if not math.isfinite(values[name]):
             raise ConfigError(f"link.{name}", values[name], "a finite number (not NaN or inf)")
     _check_frame(msg, MAP_FRAME)
-    return LinkSample(stamp_to_ns(msg.header.stamp), values["snr_db"], values["rsrp_dbm"])
+    sinr_db, serving_cell = math.nan, -1
+    if "sinr_db" in values or "serving_cell" in values:
+        for name in LINK_NETWORK_NAMES:
+            if name not in values:
+                raise ConfigError("name", list(msg.name), "sinr_db and serving_cell together")
+        sinr_db, cell = values["sinr_db"], values["serving_cell"]
+        # A sector saturated in interference can have SINR -inf only in theory (the noise is
+        # always there): refuse it like a NaN.
+        if not math.isfinite(sinr_db):
+            raise ConfigError("link.sinr_db", sinr_db, "a finite number (not NaN or inf)")
+        if not (math.isfinite(cell) and cell >= 0 and cell == int(cell)):
+            raise ConfigError("link.serving_cell", cell, "a whole number >= 0 (the sector index)")
+        serving_cell = int(cell)
+    return LinkSample(
+        stamp_to_ns(msg.header.stamp), values["snr_db"], values["rsrp_dbm"], sinr_db, serving_cell
+    )
 
 
 # --- proposals -----------------------------------------------------------------------------
