@@ -1,4 +1,5 @@
-"""ENU map <-> MAVLink local NED: table tests of the one conversion pair, yaw included."""
+"""ENU map <-> MAVLink local NED (table tests, yaw included) and map <-> MAVLink global
+(latitude, longitude, height above home): the two conversion pairs of the bridge."""
 
 from __future__ import annotations
 
@@ -6,8 +7,13 @@ import math
 
 import numpy as np
 import pytest
+from pyproj import Geod
+from sar_core.geo import GeoOrigin
 from sar_sim.frames import (
+    GlobalPosition,
+    enu_to_global,
     enu_to_ned,
+    global_to_enu,
     ned_to_enu,
     quaternion_xyzw_to_yaw,
     wrap_angle_rad,
@@ -102,3 +108,51 @@ def test_ned_to_enu_refuses_bad_input() -> None:
         ned_to_enu((float("nan"), 0.0, 0.0))
     with pytest.raises(ValueError, match="yaw_ned_rad must be finite"):
         ned_to_enu((0.0, 0.0, 0.0), float("nan"))
+
+
+# --- map (ENU) <-> global (latitude, longitude, height above home) ---------------------------------
+
+ORIGIN = GeoOrigin(36.5, -84.3, 300.0)
+HOME_ALT_AMSL_M = 312.5  # the ground at the take-off point: z = 12.5 m in map
+GEOD = Geod(ellps="WGS84")
+
+
+@pytest.mark.parametrize("azimuth_deg", [0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0])
+@pytest.mark.parametrize("z_m", [-150.0, 12.5, 620.0])
+def test_global_round_trip_at_5_km_is_mm_exact(azimuth_deg: float, z_m: float) -> None:
+    a = math.radians(azimuth_deg)
+    enu = np.array([5000.0 * math.sin(a), 5000.0 * math.cos(a), z_m])
+    there = enu_to_global(enu, ORIGIN, HOME_ALT_AMSL_M)
+    assert there.relative_alt_m == pytest.approx(z_m + 300.0 - HOME_ALT_AMSL_M, abs=1e-9)
+    np.testing.assert_allclose(global_to_enu(there, ORIGIN, HOME_ALT_AMSL_M), enu, rtol=0.0, atol=1e-3)
+
+
+@pytest.mark.parametrize(("azimuth_deg", "distance_m"), [(0.0, 5000.0), (90.0, 5000.0), (200.0, 3500.0)])
+def test_global_positions_lie_on_the_geodesic_from_the_origin(azimuth_deg: float, distance_m: float) -> None:
+    """Independent check with pyproj's geodesic solver: map metres are geodesic metres scaled to the
+    origin's altitude, along the azimuth from the origin (docs/world.md)."""
+    scale = ORIGIN.height_scale
+    a = math.radians(azimuth_deg)
+    enu = (distance_m * math.sin(a), distance_m * math.cos(a), 0.0)
+    there = enu_to_global(enu, ORIGIN, HOME_ALT_AMSL_M)
+    azimuth, _, geodesic_m = GEOD.inv(ORIGIN.lon_deg, ORIGIN.lat_deg, there.lon_deg, there.lat_deg)
+    assert geodesic_m * scale == pytest.approx(distance_m, abs=1e-3)
+    assert (azimuth - azimuth_deg + 180.0) % 360.0 - 180.0 == pytest.approx(0.0, abs=1e-7)
+
+
+def test_heights_are_relative_to_home() -> None:
+    home = enu_to_global((0.0, 0.0, 12.5), ORIGIN, HOME_ALT_AMSL_M)
+    assert (home.lat_deg, home.lon_deg, home.relative_alt_m) == pytest.approx((36.5, -84.3, 0.0), abs=1e-12)
+    assert enu_to_global((0.0, 0.0, 42.5), ORIGIN, HOME_ALT_AMSL_M).relative_alt_m == pytest.approx(30.0)
+    assert global_to_enu(GlobalPosition(36.5, -84.3, 30.0), ORIGIN, HOME_ALT_AMSL_M)[2] == pytest.approx(42.5)
+
+
+def test_global_conversion_refuses_bad_input() -> None:
+    with pytest.raises(ValueError, match="position_enu_m must be finite"):
+        enu_to_global((float("nan"), 0.0, 0.0), ORIGIN, HOME_ALT_AMSL_M)
+    with pytest.raises(ValueError, match="home_alt_amsl_m must be finite"):
+        enu_to_global((0.0, 0.0, 0.0), ORIGIN, float("inf"))
+    with pytest.raises(ValueError, match="a latitude in \\[-90, 90\\]"):
+        GlobalPosition(91.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="a finite relative altitude"):
+        GlobalPosition(0.0, 0.0, float("nan"))

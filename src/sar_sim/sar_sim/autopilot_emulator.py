@@ -11,7 +11,17 @@ default) in a thread; ``main`` is the ``autopilot_emulator`` executable::
 What it implements
     * HEARTBEAT (ArduPilot ``MAV_AUTOPILOT_ARDUPILOTMEGA`` or ``MAV_AUTOPILOT_PX4``, quadrotor,
       armed flag, custom mode), LOCAL_POSITION_NED, ATTITUDE, GLOBAL_POSITION_INT, SYS_STATUS
-      and optionally RADIO_STATUS; rates changeable with ``MAV_CMD_SET_MESSAGE_INTERVAL``.
+      and optionally RADIO_STATUS; rates changeable with ``MAV_CMD_SET_MESSAGE_INTERVAL``, one
+      message on demand with ``MAV_CMD_REQUEST_MESSAGE`` (ACK first, then the message).
+    * Global mode (``gps``, the default: a vehicle with a GPS fix and a home): GLOBAL_POSITION_INT
+      (lat/lon degE7, alt AMSL and relative_alt above home in mm, velocities cm/s), HOME_POSITION
+      (on request or at a set interval) and SET_POSITION_TARGET_GLOBAL_INT in
+      MAV_FRAME_GLOBAL_RELATIVE_ALT_INT (alt in m above home) or MAV_FRAME_GLOBAL_INT (AMSL), as
+      ArduPilot's GUIDED and PX4's OFFBOARD take them. Home is the local NED origin at
+      ``home_lat_deg``, ``home_lon_deg``, ``home_alt_amsl_m``; the vehicle's local <-> global model
+      is the geodesic one of an azimuthal equidistant plane at home (pyproj ``Geod``, WGS84). With
+      ``--no-gps`` it is an autopilot without GPS: no global messages, global setpoints ignored,
+      HOME_POSITION requests answered ``MAV_RESULT_FAILED`` (no home), as ArduPilot does.
     * ArduPilot: ``MAV_CMD_DO_SET_MODE`` / ``SET_MODE`` (STABILIZE 0, GUIDED 4, LOITER 5, RTL 6,
       LAND 9), arming in those modes, ``MAV_CMD_NAV_TAKEOFF`` in GUIDED when armed on the
       ground; position targets are obeyed in GUIDED once the take-off climb is done.
@@ -52,14 +62,26 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 from pymavlink import mavutil
+from pyproj import Geod
 from sar_core.errors import ConfigError
 from sar_core.params import check_fields, field_specs, from_flat, spec
 
 from sar_sim.mavlink_config import check_connection, load_signing_key
-from sar_sim.mavlink_messages import TYPE_MASK_POSITION_IGNORED, enum_name, mavlink, message_id
+from sar_sim.mavlink_messages import (
+    CM_PER_M,
+    DEG_E7_PER_DEG,
+    MM_PER_M,
+    TYPE_MASK_POSITION_IGNORED,
+    enum_name,
+    mavlink,
+    message_id,
+)
 
 PREFIX = "emulator."
-EARTH_RADIUS_M = 6_378_137.0
+WGS84_GEOD = Geod(ellps="WGS84")
+GLOBAL_SETPOINT_FRAMES = (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mavlink.MAV_FRAME_GLOBAL_INT)
+"""Frames of SET_POSITION_TARGET_GLOBAL_INT it obeys: alt above home, or AMSL."""
+GPS_MESSAGES = ("GLOBAL_POSITION_INT", "HOME_POSITION")
 PX4_MIN_SETPOINT_RATE_HZ = 2.0
 """PX4 leaves (or refuses) OFFBOARD when setpoints come slower than this."""
 ARDUPILOT_FORCE_DISARM = 21196.0
@@ -142,6 +164,11 @@ class EmulatorConfig:
         8.545594, "Longitude of the local origin", "deg", min_value=-180.0, max_value=180.0
     )
     home_alt_amsl_m: float = spec(488.0, "Altitude of the local origin above mean sea level", "m")
+    gps: bool = spec(
+        True,
+        "Has a GPS fix and a home (the local origin): sends GLOBAL_POSITION_INT and HOME_POSITION, "
+        "obeys SET_POSITION_TARGET_GLOBAL_INT; --no-gps = local NED only",
+    )
     offboard_min_stream_s: float = spec(
         1.0, "PX4: setpoint stream needed before OFFBOARD or arming in it", "s", min_value=0.0, max_value=60.0
     )
@@ -199,6 +226,8 @@ class EmulatorCounters:
     setpoints: int = 0
     first_setpoint_s: float | None = None
     setpoints_ignored: int = 0
+    global_setpoints: int = 0
+    """Of ``setpoints``, those that came as SET_POSITION_TARGET_GLOBAL_INT."""
     companion_heartbeats: int = 0
     offboard_losses: int = 0
     dropped_in: int = 0
@@ -245,6 +274,7 @@ class EmulatedAutopilot:
             "GLOBAL_POSITION_INT": _Timer(config.status_rate_hz),
             "SYS_STATUS": _Timer(config.status_rate_hz),
             "RADIO_STATUS": _Timer(config.radio_status_rate_hz),
+            "HOME_POSITION": _Timer(0.0),  # on request, or at an interval asked for
         }
         self._garbage_timer = _Timer(config.garbage_rate_hz)
         self._stream_ids = {message_id(name): name for name in self._timers if name != "HEARTBEAT"}
@@ -296,6 +326,8 @@ class EmulatedAutopilot:
             self._on_set_mode_message(msg)
         elif kind == "SET_POSITION_TARGET_LOCAL_NED":
             self._on_setpoint(msg)
+        elif kind == "SET_POSITION_TARGET_GLOBAL_INT":
+            self._on_global_setpoint(msg)
 
     def _addressed_to_me(self, msg: Any) -> bool:
         return msg.target_system in (0, self.config.system_id) and msg.target_component in (
@@ -311,12 +343,15 @@ class EmulatedAutopilot:
             mavlink.MAV_CMD_COMPONENT_ARM_DISARM: self._cmd_arm_disarm,
             mavlink.MAV_CMD_NAV_TAKEOFF: self._cmd_takeoff,
             mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: self._cmd_message_interval,
+            mavlink.MAV_CMD_REQUEST_MESSAGE: self._cmd_request_message,
         }
         handler = handlers.get(msg.command)
         result = handler(msg) if handler is not None else mavlink.MAV_RESULT_UNSUPPORTED
         name = enum_name("MAV_CMD", msg.command)
         self.counters.commands[name] = enum_name("MAV_RESULT", result)
         self._ack(msg, msg.command, result)
+        if msg.command == mavlink.MAV_CMD_REQUEST_MESSAGE and result == mavlink.MAV_RESULT_ACCEPTED:
+            self._outbox.append(self._message(self._stream_ids[int(msg.param1)]))
 
     def _ack(self, msg: Any, command: int, result: int) -> None:
         self._outbox.append(
@@ -400,6 +435,15 @@ class EmulatedAutopilot:
             self._timers[name].rate_hz = 1e6 / interval_us
         return mavlink.MAV_RESULT_ACCEPTED
 
+    def _cmd_request_message(self, msg: Any) -> int:
+        """MAV_CMD_REQUEST_MESSAGE: param1 is the message id; the message follows the ACK."""
+        name = self._stream_ids.get(int(msg.param1))
+        if name is None:
+            return mavlink.MAV_RESULT_UNSUPPORTED
+        if name in GPS_MESSAGES and not self.config.gps:
+            return mavlink.MAV_RESULT_FAILED  # no fix, no home: nothing to send
+        return mavlink.MAV_RESULT_ACCEPTED
+
     def _on_setpoint(self, msg: Any) -> None:
         if not self._addressed_to_me(msg):
             return
@@ -409,7 +453,33 @@ class EmulatedAutopilot:
             and not msg.type_mask & TYPE_MASK_POSITION_IGNORED
             and np.all(np.isfinite(position))
         )
+        self._take_setpoint(position if usable else None)
+
+    def _on_global_setpoint(self, msg: Any) -> None:
+        """SET_POSITION_TARGET_GLOBAL_INT: lat_int/lon_int degE7, alt in m (above home or AMSL)."""
+        if not self._addressed_to_me(msg):
+            return
+        usable = (
+            self.config.gps
+            and msg.coordinate_frame in GLOBAL_SETPOINT_FRAMES
+            and not msg.type_mask & TYPE_MASK_POSITION_IGNORED
+            and math.isfinite(msg.alt)
+            and abs(msg.lat_int) <= 90 * DEG_E7_PER_DEG
+            and abs(msg.lon_int) <= 180 * DEG_E7_PER_DEG
+        )
         if not usable:
+            self._take_setpoint(None)
+            return
+        north, east = self.local_of(msg.lat_int / DEG_E7_PER_DEG, msg.lon_int / DEG_E7_PER_DEG)
+        above_home_m = float(msg.alt)
+        if msg.coordinate_frame == mavlink.MAV_FRAME_GLOBAL_INT:
+            above_home_m -= self.config.home_alt_amsl_m
+        self.counters.global_setpoints += 1
+        self._take_setpoint(np.array([north, east, -above_home_m]))
+
+    def _take_setpoint(self, position: npt.NDArray[np.float64] | None) -> None:
+        """A position target in local NED (None: unusable, counted and ignored)."""
+        if position is None:
             self.counters.setpoints_ignored += 1
             return
         self.counters.setpoints += 1
@@ -516,9 +586,70 @@ class EmulatedAutopilot:
             self.on_ground = True
             self._set_armed(False, f"landed in {self.mode}")
 
+    # --- the vehicle's own local <-> global model (not the bridge's map conversion) --------------
+
+    def global_of(self, north_m: float, east_m: float) -> tuple[float, float]:
+        """(latitude, longitude) in degrees of a local NED (north, east) offset from home."""
+        c = self.config
+        azimuth_deg = math.degrees(math.atan2(east_m, north_m))
+        lon, lat, _ = WGS84_GEOD.fwd(c.home_lon_deg, c.home_lat_deg, azimuth_deg, math.hypot(north_m, east_m))
+        return float(lat), float(lon)
+
+    def local_of(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
+        """Local NED (north, east) in metres from home of a latitude and longitude."""
+        c = self.config
+        azimuth_deg, _, distance_m = WGS84_GEOD.inv(c.home_lon_deg, c.home_lat_deg, lon_deg, lat_deg)
+        azimuth_rad = math.radians(azimuth_deg)
+        return distance_m * math.cos(azimuth_rad), distance_m * math.sin(azimuth_rad)
+
+    def _message(self, name: str) -> Any:
+        """The current ``name`` message (a stream's, or one asked for with MAV_CMD_REQUEST_MESSAGE)."""
+        boot_s = self._now - (self._start_s if self._start_s is not None else self._now)
+        time_boot_ms = int(boot_s * 1000.0) & 0xFFFFFFFF
+        x, y, z = (float(v) for v in self.position_ned_m)
+        vx, vy, vz = (float(v) for v in self.velocity_ned_mps)
+        c = self.config
+        if name == "LOCAL_POSITION_NED":
+            return mavlink.MAVLink_local_position_ned_message(time_boot_ms, x, y, z, vx, vy, vz)
+        if name == "ATTITUDE":
+            return mavlink.MAVLink_attitude_message(time_boot_ms, 0.0, 0.0, self.yaw_ned_rad, 0.0, 0.0, 0.0)
+        if name == "GLOBAL_POSITION_INT":
+            lat, lon = self.global_of(x, y)
+            return mavlink.MAVLink_global_position_int_message(
+                time_boot_ms,
+                round(lat * DEG_E7_PER_DEG),
+                round(lon * DEG_E7_PER_DEG),
+                round((c.home_alt_amsl_m - z) * MM_PER_M),
+                round(-z * MM_PER_M),
+                round(vx * CM_PER_M),
+                round(vy * CM_PER_M),
+                round(vz * CM_PER_M),
+                round(math.degrees(self.yaw_ned_rad) % 360.0 * 100.0),
+            )
+        if name == "HOME_POSITION":
+            return mavlink.MAVLink_home_position_message(
+                round(c.home_lat_deg * DEG_E7_PER_DEG),
+                round(c.home_lon_deg * DEG_E7_PER_DEG),
+                round(c.home_alt_amsl_m * MM_PER_M),
+                0.0,
+                0.0,
+                0.0,
+                [1.0, 0.0, 0.0, 0.0],
+                0.0,
+                0.0,
+                0.0,
+                time_usec=int(boot_s * 1e6),
+            )
+        if name == "SYS_STATUS":
+            return mavlink.MAVLink_sys_status_message(0, 0, 0, 200, 16000, 1000, 90, 0, 0, 0, 0, 0, 0)
+        if name == "RADIO_STATUS":
+            return mavlink.MAVLink_radio_status_message(
+                c.radio_rssi, c.radio_rssi, 100, c.radio_noise, c.radio_noise, 0, 0
+            )
+        raise ValueError(f"the emulator does not send {name}")
+
     def _telemetry(self) -> None:
         assert self._start_s is not None
-        time_boot_ms = int((self._now - self._start_s) * 1000.0) & 0xFFFFFFFF
         timers = self._timers
         stopped = (
             self.config.stop_heartbeats_after_s > 0.0
@@ -526,41 +657,12 @@ class EmulatedAutopilot:
         )
         if timers["HEARTBEAT"].due(self._now) and self.heartbeats_enabled and not stopped:
             self._outbox.append(self._heartbeat())
-        x, y, z = (float(v) for v in self.position_ned_m)
-        vx, vy, vz = (float(v) for v in self.velocity_ned_mps)
-        if timers["LOCAL_POSITION_NED"].due(self._now):
-            self._outbox.append(mavlink.MAVLink_local_position_ned_message(time_boot_ms, x, y, z, vx, vy, vz))
-        if timers["ATTITUDE"].due(self._now):
-            self._outbox.append(
-                mavlink.MAVLink_attitude_message(time_boot_ms, 0.0, 0.0, self.yaw_ned_rad, 0.0, 0.0, 0.0)
-            )
-        if timers["GLOBAL_POSITION_INT"].due(self._now):
-            lat = self.config.home_lat_deg + math.degrees(x / EARTH_RADIUS_M)
-            lon = self.config.home_lon_deg + math.degrees(y / (EARTH_RADIUS_M * math.cos(math.radians(lat))))
-            self._outbox.append(
-                mavlink.MAVLink_global_position_int_message(
-                    time_boot_ms,
-                    round(lat * 1e7),
-                    round(lon * 1e7),
-                    round((self.config.home_alt_amsl_m - z) * 1000.0),
-                    round(-z * 1000.0),
-                    round(vx * 100.0),
-                    round(vy * 100.0),
-                    round(vz * 100.0),
-                    round(math.degrees(self.yaw_ned_rad) % 360.0 * 100.0),
-                )
-            )
-        if timers["SYS_STATUS"].due(self._now):
-            self._outbox.append(
-                mavlink.MAVLink_sys_status_message(0, 0, 0, 200, 16000, 1000, 90, 0, 0, 0, 0, 0, 0)
-            )
-        if timers["RADIO_STATUS"].due(self._now):
-            c = self.config
-            self._outbox.append(
-                mavlink.MAVLink_radio_status_message(
-                    c.radio_rssi, c.radio_rssi, 100, c.radio_noise, c.radio_noise, 0, 0
-                )
-            )
+        for name, timer in timers.items():
+            if name == "HEARTBEAT" or not timer.due(self._now):
+                continue
+            if name in GPS_MESSAGES and not self.config.gps:
+                continue
+            self._outbox.append(self._message(name))
 
     def _heartbeat(self) -> Any:
         base_mode = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED

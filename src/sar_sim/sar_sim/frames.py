@@ -17,15 +17,24 @@ For a position relative to that origin::
 
 The map is its own inverse up to the origin shift, which is why ``ned_to_enu`` mirrors
 ``enu_to_ned`` line by line. Nothing else in the project converts between the two frames.
+
+With a geo-referenced world (``world.origin_*``) the bridge uses MAVLink's global frames instead:
+``enu_to_global`` and ``global_to_enu`` are the one conversion pair between ``map`` and
+(WGS84 latitude, longitude, height above home) as GLOBAL_POSITION_INT and
+SET_POSITION_TARGET_GLOBAL_INT in MAV_FRAME_GLOBAL_RELATIVE_ALT_INT carry them. The horizontal
+part is ``sar_core.geo`` (azimuthal equidistant at the world origin); the vertical one is
+``relative_alt_m = z + origin.alt_m - home_alt_amsl_m``.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+from sar_core.geo import GeoOrigin, altitude_amsl_m, map_z_m, to_geographic, to_map
 
 Vector3 = npt.NDArray[np.float64]
 ZERO_ORIGIN_M: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -49,10 +58,10 @@ def _as_vector(name: str, value: npt.ArrayLike) -> Vector3:
     return vector
 
 
-def _finite_angle(name: str, angle_rad: float) -> float:
-    if not math.isfinite(angle_rad):
-        raise ValueError(f"{name} must be finite; got {angle_rad}")
-    return float(angle_rad)
+def _finite(name: str, value: float) -> float:
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite; got {value}")
+    return float(value)
 
 
 def enu_to_ned(
@@ -70,7 +79,7 @@ def enu_to_ned(
     towards east in (-pi, pi] radians).
     """
     east, north, up = _as_vector("position_enu_m", position_enu_m) - _as_vector("origin_enu_m", origin_enu_m)
-    yaw_ned = wrap_angle_rad(math.pi / 2.0 - _finite_angle("yaw_enu_rad", yaw_enu_rad))
+    yaw_ned = wrap_angle_rad(math.pi / 2.0 - _finite("yaw_enu_rad", yaw_enu_rad))
     return np.array([north, east, -up]), yaw_ned
 
 
@@ -88,8 +97,54 @@ def ned_to_enu(
     """
     north, east, down = _as_vector("position_ned_m", position_ned_m)
     position_enu = np.array([east, north, -down]) + _as_vector("origin_enu_m", origin_enu_m)
-    yaw_enu = wrap_angle_rad(math.pi / 2.0 - _finite_angle("yaw_ned_rad", yaw_ned_rad))
+    yaw_enu = wrap_angle_rad(math.pi / 2.0 - _finite("yaw_ned_rad", yaw_ned_rad))
     return position_enu, yaw_enu
+
+
+@dataclass(frozen=True)
+class GlobalPosition:
+    """A position in MAVLink's MAV_FRAME_GLOBAL_RELATIVE_ALT(_INT) frame, in SI units.
+
+    Attributes:
+        lat_deg: WGS84 latitude, degrees in [-90, 90] (on the wire: degE7, ``sar_sim.mavlink_messages``).
+        lon_deg: WGS84 longitude, degrees in [-180, 180].
+        relative_alt_m: height above the home position, metres, up positive.
+    """
+
+    lat_deg: float
+    lon_deg: float
+    relative_alt_m: float
+
+    def __post_init__(self) -> None:
+        values = (self.lat_deg, self.lon_deg, self.relative_alt_m)
+        if not all(math.isfinite(v) for v in values) or abs(self.lat_deg) > 90.0 or abs(self.lon_deg) > 180.0:
+            raise ValueError(
+                f"a global position needs a latitude in [-90, 90], a longitude in [-180, 180] and a finite "
+                f"relative altitude; got {values}"
+            )
+
+
+def enu_to_global(
+    position_enu_m: npt.ArrayLike, origin: GeoOrigin, home_alt_amsl_m: float
+) -> GlobalPosition:
+    """A ``map`` (ENU) position as latitude, longitude and height above home.
+
+    ``origin``: the world's geographic origin (map x = y = z = 0).
+    ``home_alt_amsl_m``: altitude above mean sea level that MAVLink's relative heights start from
+    (the bridge passes the world's ground under the home position, docs/mavlink.md "Home").
+    Raises ValueError for a wrong shape or a non-finite value.
+    """
+    east, north, up = _as_vector("position_enu_m", position_enu_m)
+    lon, lat = to_geographic(origin, east, north)
+    relative_m = float(altitude_amsl_m(origin, up)) - _finite("home_alt_amsl_m", home_alt_amsl_m)
+    return GlobalPosition(float(lat), float(lon), relative_m)
+
+
+def global_to_enu(position: GlobalPosition, origin: GeoOrigin, home_alt_amsl_m: float) -> Vector3:
+    """The inverse of ``enu_to_global``: (x east, y north, z up) in ``map``, metres."""
+    east, north = to_map(origin, position.lon_deg, position.lat_deg)
+    up = map_z_m(origin, _finite("home_alt_amsl_m", home_alt_amsl_m) + position.relative_alt_m)
+    return np.array([float(east), float(north), float(up)])
 
 
 def yaw_to_quaternion_xyzw(yaw_rad: float) -> tuple[float, float, float, float]:

@@ -4,8 +4,9 @@ It stands in for ``uav_sim``, with the same topics, so the planner stack runs un
 
 * subscribes ``setpoint`` (PoseStamped in ``map``; refused when in another frame, not finite
   or outside the region, which makes the region a geofence) and streams it to the autopilot;
-* publishes ``pose`` (PoseStamped, ENU ``map``) and ``odom`` from LOCAL_POSITION_NED, from
-  the moment the vehicle is airborne at the take-off altitude (or monitored);
+* publishes ``pose`` (PoseStamped, ENU ``map``) and ``odom`` from LOCAL_POSITION_NED (or, in
+  the global frame of a geo-referenced world, GLOBAL_POSITION_INT through the world's origin),
+  from the moment the vehicle is airborne at the take-off altitude (or monitored);
 * publishes ``link`` from the autopilot's RADIO_STATUS or, when it reports none, from the
   radio model at the reported position (hardware in the loop), per ``mavlink.link_source``;
 * publishes ``status`` (HEARTBEAT, GLOBAL_POSITION_INT, SYS_STATUS, the bridge's state)
@@ -47,8 +48,8 @@ from sensor_msgs.msg import JointState
 
 from sar_ros import topics
 from sar_sim.frames import quaternion_xyzw_to_yaw, yaw_to_quaternion_xyzw
-from sar_sim.mavlink_bridge import BridgeEvent, MavlinkBridge, PoseEvent, mission_geometry
-from sar_sim.mavlink_config import PREFIX, MavlinkConfig
+from sar_sim.mavlink_bridge import BridgeEvent, MavlinkBridge, PoseEvent, expected_home, mission_geometry
+from sar_sim.mavlink_config import PREFIX, FrameChoice, MavlinkConfig, resolve_frame
 from sar_sim.mavlink_protocol import BridgeState, LinkEvent, LogEvent, LogLevel, StateEvent
 
 LINK_FROM_AUTOPILOT = "autopilot RADIO_STATUS"
@@ -80,9 +81,12 @@ class MavlinkBridgeNode(Node):
             ],
         )
         config = self.params.get(MavlinkConfig)
-        world = build_world(self.params.get(WorldConfig))
+        world_config = self.params.get(WorldConfig)
+        world = build_world(world_config)
         self.grid = world.grid
         geometry = mission_geometry(world, config)
+        frame = resolve_frame(config.frame, world_config.origin is not None)
+        geo_origin = world_config.origin if frame is FrameChoice.GLOBAL else None
         self.radio_map: RadioMap | None = None
         if config.link_source in ("auto", "radio_model"):
             self.radio_map = compute_radio_map(world, self.params.get(RadioConfig))
@@ -101,7 +105,7 @@ class MavlinkBridgeNode(Node):
         self.status_pub = self.create_publisher(DiagnosticArray, topics.STATUS, LATCHED_QOS)
         self.create_subscription(PoseStamped, topics.SETPOINT, self._on_setpoint, COMMAND_QOS)
         try:
-            self.bridge = MavlinkBridge(config, geometry, self._on_bridge_event)
+            self.bridge = MavlinkBridge(config, geometry, self._on_bridge_event, geo_origin=geo_origin)
         except OSError as error:
             raise ConfigError(
                 "mavlink.connection", config.connection, f"a connection that opens ({error})"
@@ -111,10 +115,16 @@ class MavlinkBridgeNode(Node):
         )
         self.bridge.start()
         self.get_logger().info(
-            f"bridging {config.connection}: local origin at {list(geometry.origin_enu_m)} m in map, "
-            f"take-off to {geometry.takeoff_altitude_m:.2f} m, failsafe {config.failsafe_action}, "
-            f"link source {config.link_source}"
+            f"bridging {config.connection} in the {frame.value} frame: local origin at "
+            f"{list(geometry.origin_enu_m)} m in map, take-off to {geometry.takeoff_altitude_m:.2f} m, "
+            f"failsafe {config.failsafe_action}, link source {config.link_source}"
         )
+        if geo_origin is not None:
+            home = expected_home(geo_origin, geometry)
+            self.get_logger().info(
+                f"expecting home at {home.lat_deg:.7f}, {home.lon_deg:.7f}, {home.alt_amsl_m:.2f} m AMSL "
+                f"(within {config.home_tolerance_m} m, {config.home_alt_tolerance_m} m vertically)"
+            )
         self._publish_status()
 
     # --- executor callbacks ------------------------------------------------------------------

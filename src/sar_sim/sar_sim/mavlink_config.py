@@ -44,6 +44,33 @@ class FailsafeAction(StrEnum):
     LAND = "land"
 
 
+class FrameChoice(StrEnum):
+    """``mavlink.frame``: which MAVLink frames carry positions and setpoints."""
+
+    AUTO = "auto"  # global when the world has a geographic origin, else local NED
+    GLOBAL = "global"  # GLOBAL_POSITION_INT in, SET_POSITION_TARGET_GLOBAL_INT out, heights above home
+    LOCAL_NED = "local_ned"  # LOCAL_POSITION_NED in, SET_POSITION_TARGET_LOCAL_NED out (no GPS needed)
+
+
+def resolve_frame(choice: str, world_has_origin: bool) -> FrameChoice:
+    """The frame a bridge flies in: GLOBAL or LOCAL_NED, never AUTO.
+
+    Raises ConfigError for ``global`` in a world without a geographic origin (there is no way to
+    turn latitudes into ``map`` positions).
+    """
+    frame = FrameChoice(choice)
+    if frame is FrameChoice.AUTO:
+        return FrameChoice.GLOBAL if world_has_origin else FrameChoice.LOCAL_NED
+    if frame is FrameChoice.GLOBAL and not world_has_origin:
+        raise ConfigError(
+            PREFIX + "frame",
+            choice,
+            "auto or local_ned in a world without world.origin_lat_deg/origin_lon_deg/origin_alt_m "
+            "(global needs the world's geographic origin)",
+        )
+    return frame
+
+
 @dataclass(frozen=True)
 class MavlinkConfig:
     """Parameters ``mavlink.*`` of the bridge (and of the MAVLink side of ``sar-uav mission``)."""
@@ -115,7 +142,7 @@ class MavlinkConfig:
     )
     position_wait_s: float = spec(
         30.0,
-        "Deadline for the first LOCAL_POSITION_NED (position estimate ready)",
+        "Deadline for the first LOCAL_POSITION_NED (GLOBAL_POSITION_INT in the global frame)",
         "s",
         min_value=0.0,
         min_exclusive=True,
@@ -180,7 +207,8 @@ class MavlinkConfig:
     )
     telemetry_rate_hz: float = spec(
         10.0,
-        "Rate asked of the autopilot for LOCAL_POSITION_NED and ATTITUDE (the pose rate)",
+        "Rate asked of the autopilot for LOCAL_POSITION_NED (global: GLOBAL_POSITION_INT) and ATTITUDE "
+        "(the pose rate)",
         "Hz",
         min_value=0.0,
         min_exclusive=True,
@@ -188,7 +216,7 @@ class MavlinkConfig:
     )
     status_rate_hz: float = spec(
         1.0,
-        "Rate asked for GLOBAL_POSITION_INT and SYS_STATUS, and of the status topic",
+        "Rate asked for SYS_STATUS (and GLOBAL_POSITION_INT in the local frame), and of the status topic",
         "Hz",
         min_value=0.0,
         min_exclusive=True,
@@ -204,6 +232,37 @@ class MavlinkConfig:
         "Position in map (ENU) of the autopilot's local NED origin, if not origin_at_takeoff",
         "m",
         length=3,
+    )
+    frame: str = spec(
+        "auto",
+        "MAVLink frames of positions and setpoints: global (GLOBAL_POSITION_INT, "
+        "SET_POSITION_TARGET_GLOBAL_INT, heights above home), local_ned (no GPS needed), or auto "
+        "(global when the world has world.origin_*)",
+        choices=[f.value for f in FrameChoice],
+    )
+    home_wait_s: float = spec(
+        10.0,
+        "Global frame: deadline for HOME_POSITION (asked for with MAV_CMD_REQUEST_MESSAGE if not sent)",
+        "s",
+        min_value=0.0,
+        min_exclusive=True,
+        max_value=3600.0,
+    )
+    home_tolerance_m: float = spec(
+        5.0,
+        "Global frame: largest horizontal distance between the autopilot's home and the world's "
+        "take-off point (the local origin) that is flown; farther is refused",
+        "m",
+        min_value=0.0,
+        max_value=1000.0,
+    )
+    home_alt_tolerance_m: float = spec(
+        10.0,
+        "Global frame: largest difference between the home altitude (AMSL) and the world's ground "
+        "under the take-off point that is flown; larger is refused",
+        "m",
+        min_value=0.0,
+        max_value=1000.0,
     )
     signing_key_file: str = spec(
         "",

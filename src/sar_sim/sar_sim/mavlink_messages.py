@@ -21,6 +21,8 @@ import numpy as np
 import numpy.typing as npt
 from pymavlink import mavutil
 
+from sar_sim.frames import GlobalPosition
+
 # MAVLink 2 is needed for signing (and is what ArduPilot and PX4 speak). pymavlink picks the
 # wire version from MAVLINK20 when the dialect is loaded; it flips it the same way itself
 # when it meets a MAVLink 2 frame, so doing it here up front is the library's own idiom.
@@ -48,6 +50,13 @@ TYPE_MASK_POSITION_IGNORED = (
     | mavlink.POSITION_TARGET_TYPEMASK_Y_IGNORE
     | mavlink.POSITION_TARGET_TYPEMASK_Z_IGNORE
 )
+
+# Units of MAVLink's global messages (common.xml): latitudes and longitudes in degE7 (int32),
+# GLOBAL_POSITION_INT and HOME_POSITION altitudes in mm (int32), their velocities in cm/s
+# (int16); SET_POSITION_TARGET_GLOBAL_INT's alt is a float in metres.
+DEG_E7_PER_DEG = 1e7
+MM_PER_M = 1000.0
+CM_PER_M = 100.0
 
 # SiK telemetry radios report RSSI and noise in units of 1.9 per dB, offset by 127 dBm.
 SIK_RSSI_UNITS_PER_DB = 1.9
@@ -249,3 +258,59 @@ def position_target(target: Target, time_boot_ms: int, position_ned_m: Vector3) 
         0.0,
         0.0,
     )
+
+
+def global_position_target(target: Target, time_boot_ms: int, position: GlobalPosition) -> Any:
+    """A position-only SET_POSITION_TARGET_GLOBAL_INT in MAV_FRAME_GLOBAL_RELATIVE_ALT_INT.
+
+    lat_int / lon_int in degE7, alt in metres above home (ArduPilot GUIDED, PX4 OFFBOARD).
+    """
+    return mavlink.MAVLink_set_position_target_global_int_message(
+        time_boot_ms & 0xFFFFFFFF,
+        target.system_id,
+        target.component_id,
+        mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        TYPE_MASK_POSITION_ONLY,
+        round(position.lat_deg * DEG_E7_PER_DEG),
+        round(position.lon_deg * DEG_E7_PER_DEG),
+        float(position.relative_alt_m),
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    )
+
+
+# --- global messages the bridge reads ----------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class HomePosition:
+    """HOME_POSITION in SI units: WGS84 latitude and longitude (degrees), altitude AMSL (m)."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_amsl_m: float
+
+
+def parse_home_position(msg: Any) -> HomePosition:
+    """The HomePosition of a HOME_POSITION message (latitude/longitude degE7, altitude mm)."""
+    return HomePosition(
+        msg.latitude / DEG_E7_PER_DEG, msg.longitude / DEG_E7_PER_DEG, msg.altitude / MM_PER_M
+    )
+
+
+def parse_global_position(msg: Any) -> tuple[GlobalPosition, Vector3]:
+    """Position (height above home, from relative_alt) and NED velocity (m/s) of a GLOBAL_POSITION_INT.
+
+    Raises ValueError for a latitude or longitude out of range.
+    """
+    position = GlobalPosition(
+        msg.lat / DEG_E7_PER_DEG, msg.lon / DEG_E7_PER_DEG, msg.relative_alt / MM_PER_M
+    )
+    velocity = np.array([msg.vx, msg.vy, msg.vz], dtype=np.float64) / CM_PER_M
+    return position, velocity

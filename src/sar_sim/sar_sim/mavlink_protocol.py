@@ -4,8 +4,10 @@
 message (``handle``) and the time, asks it what to send (``poll``) and collects what
 happened (``take_events``). That keeps the protocol testable with a simulated clock, and
 lets ``mavlink_bridge`` run it in a thread of its own over a real pymavlink connection.
-All positions here are MAVLink local NED (``sar_sim.frames`` converts to ``map``); the
-MAVLink vocabulary (modes, type masks, heartbeat parsing) is in ``sar_sim.mavlink_messages``.
+Positions here are in the autopilot's frame, a ``Point``: local NED metres (a 3-vector) or, in
+the global frame (``mavlink.frame``), a ``GlobalPosition`` (latitude, longitude, height above
+home); ``sar_sim.frames`` converts either to ``map``. The MAVLink vocabulary (modes, type masks,
+heartbeat parsing, global message units) is in ``sar_sim.mavlink_messages``.
 
 Sequence (docs/mavlink.md has the figures):
 
@@ -13,7 +15,8 @@ Sequence (docs/mavlink.md has the figures):
    (ground stations, other companions, cameras) are ignored; the target system and
    component are taken from the heartbeat, and its ``autopilot`` field tells ArduPilot from
    PX4. Ask for the telemetry streams (``MAV_CMD_SET_MESSAGE_INTERVAL``), wait for the first
-   ``LOCAL_POSITION_NED``.
+   ``LOCAL_POSITION_NED`` (global frame: ``GLOBAL_POSITION_INT``, then ``HOME_POSITION``, asked for
+   with ``MAV_CMD_REQUEST_MESSAGE`` unless it came by itself, and checked by ``home_check``).
 2. ArduPilot Copter: ``MAV_CMD_DO_SET_MODE`` custom mode 4 (GUIDED), arm
    (``MAV_CMD_COMPONENT_ARM_DISARM``), ``MAV_CMD_NAV_TAKEOFF`` to the mission altitude,
    then stream ``SET_POSITION_TARGET_LOCAL_NED``.
@@ -39,33 +42,52 @@ import numpy as np
 import numpy.typing as npt
 from sar_core.errors import ConfigError
 
-from sar_sim.mavlink_config import FailsafeAction, MavlinkConfig
+from sar_sim.frames import GlobalPosition
+from sar_sim.mavlink_config import FailsafeAction, FrameChoice, MavlinkConfig
 from sar_sim.mavlink_messages import (
     FLIGHT_MODES,
+    MM_PER_M,
     RADIO_STATUS_UNKNOWN,
     SIK_RSSI_OFFSET_DBM,
     SIK_RSSI_UNITS_PER_DB,
     Autopilot,
     AutopilotHeartbeat,
     FlightMode,
+    HomePosition,
     ModeRole,
     Target,
     command_long,
     companion_heartbeat,
     enum_name,
+    global_position_target,
     mavlink,
     message_id,
     mode_name,
+    parse_global_position,
     parse_heartbeat,
+    parse_home_position,
     position_target,
 )
 
 Vector3 = npt.NDArray[np.float64]
+Point = Vector3 | GlobalPosition
+"""A position in the autopilot's frame: local NED (m) or global (lat, lon, height above home)."""
+HomeCheck = Callable[[HomePosition], float]
+"""Checks the autopilot's home against the world; returns the take-off altitude above home (m) or
+raises FlightError with the reason for refusing it (``sar_sim.mavlink_bridge.home_reference``)."""
 
 GARBAGE_LOG_PERIOD_S = 5.0
 """Malformed and unknown messages are counted; a summary is logged at most this often."""
-TELEMETRY_MESSAGES = ("LOCAL_POSITION_NED", "ATTITUDE")
-STATUS_MESSAGES = ("GLOBAL_POSITION_INT", "SYS_STATUS")
+TELEMETRY_MESSAGES = {
+    FrameChoice.LOCAL_NED: ("LOCAL_POSITION_NED", "ATTITUDE"),
+    FrameChoice.GLOBAL: ("GLOBAL_POSITION_INT", "ATTITUDE"),
+}
+"""Streams asked for at mavlink.telemetry_rate_hz: the position of the frame and the yaw."""
+STATUS_MESSAGES = {
+    FrameChoice.LOCAL_NED: ("GLOBAL_POSITION_INT", "SYS_STATUS"),
+    FrameChoice.GLOBAL: ("SYS_STATUS",),
+}
+POSITION_MESSAGE = {FrameChoice.LOCAL_NED: "LOCAL_POSITION_NED", FrameChoice.GLOBAL: "GLOBAL_POSITION_INT"}
 ROLE_OF_FAILSAFE = {
     FailsafeAction.HOLD: ModeRole.HOLD,
     FailsafeAction.RTL: ModeRole.RTL,
@@ -135,7 +157,17 @@ class StateEvent:
     reason: str
 
 
-Event = LogEvent | PositionEvent | LinkEvent | StateEvent
+@dataclass(frozen=True)
+class GlobalPositionEvent:
+    """A GLOBAL_POSITION_INT (global frame), with the yaw of the latest ATTITUDE (0 before any)."""
+
+    position: GlobalPosition
+    velocity_ned_mps: Vector3
+    yaw_ned_rad: float
+    time_boot_ms: int
+
+
+Event = LogEvent | PositionEvent | GlobalPositionEvent | LinkEvent | StateEvent
 
 
 class FlightError(Exception):
@@ -171,7 +203,10 @@ Step = Generator[None, None, Any]
 
 @dataclass
 class _Telemetry:
-    position: PositionEvent | None = None
+    position: PositionEvent | GlobalPositionEvent | None = None
+    """The latest position in the protocol's frame."""
+    home: HomePosition | None = None
+    """The latest HOME_POSITION that home_check accepted (global frame)."""
     yaw_ned_rad: float = 0.0
     global_position: dict[str, float] = field(default_factory=dict)
     battery: dict[str, float] = field(default_factory=dict)
@@ -181,15 +216,26 @@ class FlightProtocol:
     """Drives one autopilot through the take-off handshake and streams setpoints to it.
 
     ``takeoff_altitude_m`` is the resolved mission altitude above the autopilot's local
-    origin (the node derives it from the world when ``mavlink.takeoff_altitude_m`` is 0).
+    origin (the node derives it from the world when ``mavlink.takeoff_altitude_m`` is 0); in
+    the global ``frame`` it is replaced by what ``home_check`` returns for the autopilot's home.
     Call ``handle`` for every received message and ``poll`` at least every
     ``config.io_poll_s``; both take the time in seconds of a monotonic clock.
     """
 
-    def __init__(self, config: MavlinkConfig, takeoff_altitude_m: float) -> None:
+    def __init__(
+        self,
+        config: MavlinkConfig,
+        takeoff_altitude_m: float,
+        frame: FrameChoice = FrameChoice.LOCAL_NED,
+        home_check: HomeCheck | None = None,
+    ) -> None:
         if not math.isfinite(takeoff_altitude_m) or takeoff_altitude_m <= 0.0:
             raise ConfigError("mavlink.takeoff_altitude_m", takeoff_altitude_m, "a finite altitude > 0 m")
+        if frame is FrameChoice.AUTO or (frame is FrameChoice.GLOBAL and home_check is None):
+            raise ValueError("FlightProtocol needs a resolved frame, and a home_check in the global one")
         self.config = config
+        self.frame = frame
+        self._home_check = home_check
         self.takeoff_altitude_m = float(takeoff_altitude_m)
         self.failsafe_action = FailsafeAction(config.failsafe_action)
         self.state = BridgeState.CONNECTING
@@ -206,8 +252,8 @@ class FlightProtocol:
         self._next_setpoint_s = 0.0
         self._sequence: Step | None = None
         self._pending: _PendingCommand | None = None
-        self._stream_ned: Vector3 | None = None
-        self._planner_ned: Vector3 | None = None
+        self._stream_target: Point | None = None
+        self._planner_target: Point | None = None
         self._planner_s: float | None = None
         self._control_commanded = False
         self._ignored_in: BridgeState | None = None
@@ -236,22 +282,23 @@ class FlightProtocol:
         if handler is not None:
             handler(self, msg)
 
-    def set_setpoint(self, position_ned_m: npt.ArrayLike, now_s: float) -> None:
-        """A planner setpoint (local NED, metres), already checked to be finite and in the region."""
+    def set_setpoint(self, target: npt.ArrayLike | GlobalPosition, now_s: float) -> None:
+        """A planner setpoint in the protocol's frame (local NED metres, or a GlobalPosition),
+        already checked to be finite and in the region."""
         self._now = now_s
-        position = np.asarray(position_ned_m, dtype=np.float64).copy()
+        position = self._as_point(target)
         if self.state is BridgeState.MONITORING:
-            self._planner_ned, self._planner_s = position, now_s
+            self._planner_target, self._planner_s = position, now_s
             self._log(LogEvent(LogLevel.INFO, "first setpoint: starting the flight"))
             self._run(self._flight_start())
         elif self.state in (BridgeState.CONNECTING, BridgeState.STARTING):
             # Kept for when the vehicle is airborne; in CONNECTING it also asks for take-off.
-            self._planner_ned, self._planner_s = position, now_s
+            self._planner_target, self._planner_s = position, now_s
         elif self.state in STREAM_STATES:
             if self.state is not BridgeState.FOLLOWING:
                 self._set_state(BridgeState.FOLLOWING, "planner setpoint received")
-            self._planner_ned, self._planner_s = position, now_s
-            self._stream_ned = position
+            self._planner_target, self._planner_s = position, now_s
+            self._stream_target = position
             # A new target goes out on the next poll, not at the next tick of the stream.
             self._next_setpoint_s = now_s
         elif self._ignored_in is not self.state:
@@ -274,7 +321,7 @@ class FlightProtocol:
         """The link is gone for good (the connection failed): nothing more can be sent."""
         self._now = now_s
         self._abort_sequence()
-        self._stream_ned = None
+        self._stream_target = None
         self.last_error = reason
         self._log(LogEvent(LogLevel.ERROR, reason))
         self._set_state(BridgeState.FAILED, "connection failed")
@@ -316,8 +363,15 @@ class FlightProtocol:
 
     @property
     def streaming_target_ned(self) -> Vector3 | None:
-        """The setpoint being streamed, or None when no stream runs."""
-        return None if self._stream_ned is None else self._stream_ned.copy()
+        """The local NED setpoint being streamed, or None when no stream runs (or it is global)."""
+        target = self._stream_target
+        return target.copy() if isinstance(target, np.ndarray) else None
+
+    @property
+    def streaming_target(self) -> Point | None:
+        """The setpoint being streamed in the protocol's frame, or None when no stream runs."""
+        target = self._stream_target
+        return target.copy() if isinstance(target, np.ndarray) else target
 
     def status_values(self) -> dict[str, Any]:
         """Key/values for the status topic (strings, numbers, lists)."""
@@ -345,8 +399,14 @@ class FlightProtocol:
             "unknown_messages": self.counters.unknown,
             "last_error": self.last_error,
         }
-        if self.telemetry.position is not None:
+        values["frame"] = self.frame.value
+        if isinstance(self.telemetry.position, PositionEvent):
             values["position_ned_m"] = [round(float(v), 3) for v in self.telemetry.position.position_ned_m]
+        home = self.telemetry.home
+        if home is not None:
+            values.update(
+                home_lat_deg=home.lat_deg, home_lon_deg=home.lon_deg, home_alt_amsl_m=home.alt_amsl_m
+            )
         values.update(self.telemetry.global_position)
         values.update(self.telemetry.battery)
         return values
@@ -404,6 +464,8 @@ class FlightProtocol:
         pending.result = msg.result
 
     def _on_local_position(self, msg: Any) -> None:
+        if self.frame is not FrameChoice.LOCAL_NED:
+            return
         event = PositionEvent(
             position_ned_m=np.array([msg.x, msg.y, msg.z], dtype=np.float64),
             velocity_ned_mps=np.array([msg.vx, msg.vy, msg.vz], dtype=np.float64),
@@ -421,12 +483,40 @@ class FlightProtocol:
             self.telemetry.yaw_ned_rad = float(msg.yaw)
 
     def _on_global_position(self, msg: Any) -> None:
+        try:
+            position, velocity = parse_global_position(msg)
+        except ValueError:
+            self._count_garbage("GLOBAL_POSITION_INT out of range", msg)
+            return
         self.telemetry.global_position = {
-            "lat_deg": msg.lat * 1e-7,
-            "lon_deg": msg.lon * 1e-7,
-            "alt_amsl_m": msg.alt * 1e-3,
-            "relative_alt_m": msg.relative_alt * 1e-3,
+            "lat_deg": position.lat_deg,
+            "lon_deg": position.lon_deg,
+            "alt_amsl_m": msg.alt / MM_PER_M,
+            "relative_alt_m": position.relative_alt_m,
         }
+        if self.frame is FrameChoice.GLOBAL:
+            event = GlobalPositionEvent(position, velocity, self.telemetry.yaw_ned_rad, int(msg.time_boot_ms))
+            self.telemetry.position = event
+            self._events.append(event)
+
+    def _on_home_position(self, msg: Any) -> None:
+        """Every HOME_POSITION is checked (autopilots move home when they arm): a home the world
+        refuses fails the flight (a vehicle in flight is first put in hold)."""
+        if self.frame is not FrameChoice.GLOBAL or self._home_check is None:
+            return
+        try:
+            home = parse_home_position(msg)
+            takeoff_altitude_m = self._home_check(home)
+        except (ValueError, FlightError) as error:
+            if self.state not in TERMINAL_STATES:
+                self._fail(f"HOME_POSITION refused: {error}")
+            return
+        if home != self.telemetry.home:
+            self._log(LogEvent(LogLevel.INFO, f"home at {home.lat_deg:.7f}, {home.lon_deg:.7f}, "
+                                              f"{home.alt_amsl_m:.2f} m AMSL"))
+        self.telemetry.home = home
+        if self.state in (BridgeState.CONNECTING, BridgeState.MONITORING):
+            self.takeoff_altitude_m = takeoff_altitude_m
 
     def _on_sys_status(self, msg: Any) -> None:
         self.telemetry.battery = {
@@ -456,6 +546,7 @@ class FlightProtocol:
         "LOCAL_POSITION_NED": _on_local_position,
         "ATTITUDE": _on_attitude,
         "GLOBAL_POSITION_INT": _on_global_position,
+        "HOME_POSITION": _on_home_position,
         "SYS_STATUS": _on_sys_status,
         "STATUSTEXT": _on_statustext,
         "RADIO_STATUS": _on_radio_status,
@@ -495,7 +586,7 @@ class FlightProtocol:
         silence_s = self._now - self.heartbeat_s
         if silence_s > config.heartbeat_lost_s:
             self._abort_sequence()
-            self._stream_ned = None
+            self._stream_target = None
             self.last_error = (
                 f"autopilot heartbeat lost for {silence_s:.1f} s (limit {config.heartbeat_lost_s} s): "
                 "stopped sending setpoints and commands; the autopilot's own failsafe is in charge"
@@ -506,7 +597,7 @@ class FlightProtocol:
         if self.state in STREAM_STATES and not self._in_control_mode(heartbeat_only=True):
             hb = self.heartbeat
             assert hb is not None and self.autopilot is not None
-            self._stream_ned = None
+            self._stream_target = None
             now_mode = mode_name(self.autopilot.autopilot, hb.custom_mode)
             self.last_error = (
                 f"autopilot left {self._mode(ModeRole.CONTROL).name} (now {now_mode}, "
@@ -546,10 +637,9 @@ class FlightProtocol:
         self._pending = None
 
     def _startup(self) -> Step:
-        for name in TELEMETRY_MESSAGES + STATUS_MESSAGES:
-            rate_hz = (
-                self.config.telemetry_rate_hz if name in TELEMETRY_MESSAGES else self.config.status_rate_hz
-            )
+        telemetry = TELEMETRY_MESSAGES[self.frame]
+        for name in telemetry + STATUS_MESSAGES[self.frame]:
+            rate_hz = self.config.telemetry_rate_hz if name in telemetry else self.config.status_rate_hz
             self.step = f"asking for {name} at {rate_hz} Hz"
             yield from self._command(
                 mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
@@ -557,27 +647,39 @@ class FlightProtocol:
                 1e6 / rate_hz,
                 required=False,
             )
-        self.step = "waiting for LOCAL_POSITION_NED"
+        position_message = POSITION_MESSAGE[self.frame]
+        self.step = f"waiting for {position_message}"
         yield from self._wait_until(
             lambda: self.telemetry.position is not None,
             self.config.position_wait_s,
-            "first LOCAL_POSITION_NED",
+            f"first {position_message}",
         )
-        if self.config.takeoff_at_start or self._planner_ned is not None:
+        if self.frame is FrameChoice.GLOBAL:
+            yield from self._home()
+        if self.config.takeoff_at_start or self._planner_target is not None:
             yield from self._flight_start()
         else:
             self.step = "monitoring until the first setpoint"
             self._set_state(BridgeState.MONITORING, "position known; take-off waits for the first setpoint")
 
+    def _home(self) -> Step:
+        """Read HOME_POSITION, or ask for it with MAV_CMD_REQUEST_MESSAGE (confirmed by its ACK)."""
+        if self.telemetry.home is None:
+            self.step = "asking for HOME_POSITION"
+            yield from self._command(mavlink.MAV_CMD_REQUEST_MESSAGE, float(message_id("HOME_POSITION")))
+        self.step = "waiting for HOME_POSITION"
+        yield from self._wait_until(
+            lambda: self.telemetry.home is not None, self.config.home_wait_s, "HOME_POSITION"
+        )
+
     def _flight_start(self) -> Step:
         self._set_state(BridgeState.STARTING, "taking off")
         assert self.autopilot is not None and self.telemetry.position is not None
-        here = self.telemetry.position.position_ned_m
-        takeoff_point = np.array([here[0], here[1], -self.takeoff_altitude_m])
+        takeoff_point = _above(self._here(), self.takeoff_altitude_m)
         control = self._mode(ModeRole.CONTROL)
         if self.autopilot.autopilot is Autopilot.PX4:
             self.step = f"streaming setpoints for {self.config.offboard_prestream_s} s before OFFBOARD"
-            self._stream_ned = takeoff_point
+            self._stream_target = takeoff_point
             yield from self._wait_for(self.config.offboard_prestream_s)
             yield from self._set_mode(control)
             self.step = "arming"
@@ -594,10 +696,10 @@ class FlightProtocol:
             self.config.takeoff_timeout_s,
             f"climb to {self.takeoff_altitude_m:.2f} m in {control.name}",
         )
-        self._stream_ned = takeoff_point
-        if self._planner_ned is not None:
+        self._stream_target = takeoff_point
+        if self._planner_target is not None:
             self._planner_s = self._now
-            self._stream_ned = self._planner_ned
+            self._stream_target = self._planner_target
             self._set_state(BridgeState.FOLLOWING, "airborne; following the planner")
         else:
             self._set_state(
@@ -610,7 +712,7 @@ class FlightProtocol:
         self._set_state(BridgeState.FAILSAFE, f"planner stale: {self.failsafe_action.value}")
         accepted = yield from self._set_mode(self._mode(role), required=False)
         if accepted:
-            self._stream_ned = None
+            self._stream_target = None
             self.step = f"vehicle in {self._mode(role).name}"
         else:
             self.last_error = f"{self._mode(role).name} refused: holding position instead"
@@ -623,10 +725,10 @@ class FlightProtocol:
             self._set_state(BridgeState.EXITING, reason)
             armed = bool(self.heartbeat and self.heartbeat.armed)
             role = ROLE_OF_FAILSAFE[self.failsafe_action] if armed else ModeRole.HOLD
-            if self._stream_ned is None and self.telemetry.position is not None:
+            if self._stream_target is None and self.telemetry.position is not None:
                 self._hold_here()
             yield from self._set_mode(self._mode(role), required=False)
-        self._stream_ned = None
+        self._stream_target = None
         self._set_state(final, reason)
 
     def _set_mode(self, mode: FlightMode, required: bool = True) -> Step:
@@ -712,7 +814,7 @@ class FlightProtocol:
 
     @property
     def _streaming(self) -> bool:
-        return self._stream_ned is not None
+        return self._stream_target is not None
 
     def _mode(self, role: ModeRole) -> FlightMode:
         assert self.autopilot is not None and self.autopilot.autopilot is not None
@@ -732,26 +834,44 @@ class FlightProtocol:
         return known and self._in_control_mode()
 
     def _airborne_in_control(self) -> bool:
-        position = self.telemetry.position
+        here = self._here()
         return (
             self._in_control_mode(heartbeat_only=True)
-            and position is not None
-            and -position.position_ned_m[2] >= self.takeoff_altitude_m - self.config.altitude_tolerance_m
+            and here is not None
+            and _height_m(here) >= self.takeoff_altitude_m - self.config.altitude_tolerance_m
         )
 
+    def _here(self) -> Point | None:
+        """The latest reported position, in the protocol's frame."""
+        position = self.telemetry.position
+        if isinstance(position, PositionEvent):
+            return position.position_ned_m.copy()
+        return None if position is None else position.position
+
+    def _as_point(self, target: npt.ArrayLike | GlobalPosition) -> Point:
+        if self.frame is FrameChoice.GLOBAL:
+            if not isinstance(target, GlobalPosition):
+                raise ValueError(f"the global frame takes a GlobalPosition setpoint; got {target!r}")
+            return target
+        return np.asarray(target, dtype=np.float64).copy()
+
     def _hold_here(self) -> None:
-        if self.telemetry.position is not None:
-            self._stream_ned = self.telemetry.position.position_ned_m.copy()
+        here = self._here()
+        if here is not None:
+            self._stream_target = here
 
     def _stream_if_due(self) -> None:
-        if self._stream_ned is None or self.autopilot is None or self.state is BridgeState.LINK_LOST:
+        if self._stream_target is None or self.autopilot is None or self.state is BridgeState.LINK_LOST:
             return
         if self._now < self._next_setpoint_s:
             return
         assert self._start_s is not None
         time_boot_ms = int((self._now - self._start_s) * 1000.0)
         target = Target(self.autopilot.system_id, self.autopilot.component_id)
-        self._outbox.append(position_target(target, time_boot_ms, self._stream_ned))
+        if isinstance(self._stream_target, GlobalPosition):
+            self._outbox.append(global_position_target(target, time_boot_ms, self._stream_target))
+        else:
+            self._outbox.append(position_target(target, time_boot_ms, self._stream_target))
         self.counters.setpoints_sent += 1
         self._next_setpoint_s = _next_tick(
             self._next_setpoint_s, 1.0 / self.config.setpoint_rate_hz, self._now
@@ -764,7 +884,7 @@ class FlightProtocol:
             self._run(self._exit(BridgeState.FAILED, "flight sequence failed"))
         else:
             self._abort_sequence()
-            self._stream_ned = None
+            self._stream_target = None
             self._set_state(BridgeState.FAILED, "flight sequence failed")
 
     def _set_state(self, state: BridgeState, reason: str) -> None:
@@ -778,6 +898,19 @@ class FlightProtocol:
 
     def _log(self, event: LogEvent) -> None:
         self._events.append(event)
+
+
+def _above(here: Point | None, altitude_m: float) -> Point:
+    """The point ``altitude_m`` above the reference (local origin or home) over ``here``."""
+    assert here is not None
+    if isinstance(here, GlobalPosition):
+        return GlobalPosition(here.lat_deg, here.lon_deg, altitude_m)
+    return np.array([here[0], here[1], -altitude_m])
+
+
+def _height_m(here: Point) -> float:
+    """Height of ``here`` above the reference (local origin or home), metres."""
+    return here.relative_alt_m if isinstance(here, GlobalPosition) else -float(here[2])
 
 
 def _next_tick(previous_s: float, period_s: float, now_s: float) -> float:
