@@ -16,6 +16,7 @@ EXECUTABLES = {
     "sar_planner": ["strategic_agent"],
     "sar_coverage": ["coverage_agent"],
     "sar_arbiter": ["arbiter"],
+    "sar_network": ["ground_link"],
     "sar_ros": [],
     "sar_sim": ["uav_sim", "mavlink_bridge", "autopilot_emulator"],
     "sar_tools": ["sar-uav"],

@@ -36,7 +36,7 @@ T = TypeVar("T")
 # each). A key under any other section is a misspelling that no node would ever apply.
 SECTIONS = (
     "world", "radio", "strategic", "store", "coverage", "radio_estimate", "online", "proposal",
-    "arbiter", "mission", "sim", "mavlink", "search",
+    "arbiter", "mission", "sim", "mavlink", "search", "ground_link",
 )
 # Dotted parameters of ROS itself that a parameter file may also set.
 ROS_PREFIXES = ("qos_overrides",)

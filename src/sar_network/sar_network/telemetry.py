@@ -1,0 +1,54 @@
+"""The stand-in video/telemetry stream: its schedule in sim time and its payload (pure, no rclpy).
+
+Frame ``seq`` is stamped ``seq * period`` of sim time, so the ground can count what it should
+have received in any span from the rate alone. Payload: little-endian uint64 ``seq``, int64
+stamp (ns), then zeros up to the configured size.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+
+from sar_core.errors import ConfigError
+
+HEADER = struct.Struct("<Qq")
+NS_PER_S = 1_000_000_000
+
+
+def encode_frame(seq: int, stamp_ns: int, size_bytes: int) -> bytes:
+    if size_bytes < HEADER.size:
+        raise ConfigError("telemetry_size_bytes", size_bytes, f"at least {HEADER.size} bytes")
+    return HEADER.pack(seq, stamp_ns) + bytes(size_bytes - HEADER.size)
+
+
+def decode_frame(data: bytes) -> tuple[int, int]:
+    """(seq, stamp_ns) of a frame; ConfigError when it is too short to carry them."""
+    if len(data) < HEADER.size:
+        raise ConfigError("telemetry.data", f"{len(data)} bytes", f"at least {HEADER.size} bytes")
+    seq, stamp_ns = HEADER.unpack_from(bytes(data[:HEADER.size]))
+    return int(seq), int(stamp_ns)
+
+
+def period_ns(rate_hz: float) -> int:
+    return round(NS_PER_S / rate_hz)
+
+
+class TelemetrySchedule:
+    """Which frames are due by a sim time: one per ``period_ns``, from the first call on."""
+
+    def __init__(self, rate_hz: float) -> None:
+        self.period_ns = period_ns(rate_hz) if rate_hz > 0.0 else 0
+        self._next_seq: int | None = None
+
+    def due(self, now_ns: int) -> list[tuple[int, int]]:
+        """(seq, stamp_ns) of the frames stamped up to ``now_ns`` not given yet; a clock that went
+        back (the simulator restarted) starts over at its new time."""
+        if self.period_ns == 0:
+            return []
+        if self._next_seq is None or self._next_seq * self.period_ns > now_ns + self.period_ns:
+            self._next_seq = math.ceil(now_ns / self.period_ns)
+        last = now_ns // self.period_ns
+        frames = [(seq, seq * self.period_ns) for seq in range(self._next_seq, last + 1)]
+        self._next_seq = max(self._next_seq, last + 1)
+        return frames

@@ -1,0 +1,72 @@
+"""sar_network.sim_clock, telemetry and reception: sim time between /clock ticks, the stand-in
+stream's schedule and payload, and the ground's figures for the mission report."""
+
+from __future__ import annotations
+
+import pytest
+from sar_core.errors import ConfigError
+from sar_network.reception import GroundReception
+from sar_network.sim_clock import SimClock
+from sar_network.telemetry import TelemetrySchedule, decode_frame, encode_frame
+
+MS = 1_000_000
+TICK = 100 * MS   # 10 Hz of sim time
+
+
+def test_sim_clock_interpolates_at_the_measured_rate_and_never_past_the_next_tick() -> None:
+    clock = SimClock(rate_window_ns=250 * MS)
+    assert clock.now_ns(0) is None
+    for k in range(6):                     # speed factor 10: a 100 ms tick every 10 ms of wall time
+        clock.on_clock(k * TICK, k * 10 * MS)
+    assert clock.rate == 0.0               # 50 ms of wall time: not enough for a rate yet
+    for k in range(6, 40):
+        clock.on_clock(k * TICK, k * 10 * MS)
+    assert clock.rate == pytest.approx(10.0)
+    last_wall = 39 * 10 * MS
+    assert clock.now_ns(last_wall + 3 * MS) == 39 * TICK + 30 * MS
+    assert clock.now_ns(last_wall + 500 * MS) == 40 * TICK    # stalled simulator: one tick at most
+    assert clock.wall_wait_ns(50 * MS) == 5 * MS
+
+
+def test_sim_clock_starts_over_when_the_simulator_restarts() -> None:
+    clock = SimClock(rate_window_ns=10 * MS)
+    for k in range(10):
+        clock.on_clock(k * TICK, k * 10 * MS)
+    clock.on_clock(0, 200 * MS)
+    assert clock.rate == 0.0 and clock.now_ns(205 * MS) == 0
+
+
+def test_schedule_gives_each_frame_once_on_a_grid_of_its_period() -> None:
+    schedule = TelemetrySchedule(rate_hz=20.0)   # 50 ms
+    assert schedule.due(120 * MS) == []                             # first call: from now on
+    assert schedule.due(260 * MS) == [(3, 150 * MS), (4, 200 * MS), (5, 250 * MS)]
+    assert schedule.due(260 * MS) == []
+    assert schedule.due(40 * MS) == []                              # clock went back: start over
+    assert schedule.due(100 * MS) == [(1, 50 * MS), (2, 100 * MS)]
+    assert TelemetrySchedule(0.0).due(10 * TICK) == []
+
+
+def test_frame_payload_round_trips_and_a_short_one_is_refused() -> None:
+    data = encode_frame(7, 123 * MS, 64)
+    assert len(data) == 64 and decode_frame(data) == (7, 123 * MS)
+    with pytest.raises(ConfigError, match="telemetry.data"):
+        decode_frame(data[:10])
+
+
+def test_reception_counts_the_flight_span_and_its_longest_gap() -> None:
+    period = 100 * MS
+    ground = GroundReception()
+    ground.on_frame(0, 0)                               # before the flight: not counted
+    ground.start(1000 * MS)
+    for seq in list(range(10, 20)) + list(range(35, 41)):   # 1.0-1.9 s, then 3.5-4.0 s
+        ground.on_frame(seq, seq * period)
+    for age in (30.0, 40.0, 50.0):
+        ground.on_pose_age(age)
+    ground.stop(4000 * MS)
+    ground.on_frame(41, 41 * period)                    # after: not counted
+    summary = ground.summary(period)
+    assert summary["telemetry_sent"] == 31 and summary["telemetry_received"] == 16
+    assert summary["telemetry_delivered_pct"] == pytest.approx(100 * 16 / 31, abs=1e-3)
+    assert summary["longest_gap_s"] == pytest.approx(1.6)    # 1.9 s -> 3.5 s
+    assert summary["pose_age_ms_p50"] == 40.0
+    assert GroundReception().summary(period)["telemetry_delivered_pct"] is None
