@@ -48,6 +48,7 @@ from typing import ClassVar
 import numpy as np
 import numpy.typing as npt
 from sar_core.actions import check_connectivity
+from sar_core.corridor import corridor_mask
 from sar_core.errors import ConfigError
 from sar_core.grid import Cell, Grid, GridConfig
 from sar_core.params import spec
@@ -116,6 +117,12 @@ class StrategicConfig(QLearningConfig):
     rollout_max_steps: int = spec(
         2000, "Step cap of a greedy flight", "steps", min_value=1, max_value=10_000_000
     )
+    corridor_margin_m: float = spec(
+        0.0, "Train a goal's table in the corridor of the cells within this horizontal distance of the "
+        "line from the anchor (take-off or re-plan cell) to the goal; a move out of it counts as a "
+        "crash (a wall); 0: the whole region. Large regions only (docs/learning.md 'Scale')", "m",
+        min_value=0.0, max_value=1e6,
+    )
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -148,6 +155,9 @@ class TrainingResult:
     q: npt.NDArray[np.float32]  # [S, A]
     stats: EpisodeStats
     train_time_s: float  # wall time of reward building and training, s
+    # The states of the corridor the table was trained in (None: every state); the rows of
+    # the others hold the crash penalty, so a flight that leaves the corridor is re-planned.
+    rows: npt.NDArray[np.int64] | None = None
 
 
 class StrategicAgent:
@@ -213,32 +223,46 @@ class StrategicAgent:
 
     # ------------------------------------------------------------------- the MDP
 
-    def reward_table(self, goal_cell: Cell, with_obstacles: bool = True) -> npt.NDArray[np.float32]:
+    def reward_table(
+        self, goal_cell: Cell, with_obstacles: bool = True, terminal: npt.NDArray[np.bool_] | None = None,
+        rows: npt.NDArray[np.int64] | None = None,
+    ) -> npt.NDArray[np.float32]:
         """reward[s, a] for destination ``goal_cell`` (arrival is paid by the engine), float32 [S, A].
 
-        ``with_obstacles=False`` leaves out the crash penalty (the obstacle-free rewards).
+        ``with_obstacles=False`` leaves out the crash penalty (the obstacle-free rewards);
+        ``terminal`` (default: the moves into obstacles) are the moves that pay it. With
+        ``rows`` only those states' rows are computed ([len(rows), A]).
         """
+        terminal = self.terminal if terminal is None else terminal
+        at = slice(None) if rows is None else rows
         cfg = self.config
         goal = np.asarray(goal_cell, dtype=np.int64)
         dist2 = np.sum((self._cells - goal) ** 2, axis=1)  # squared distance in cells: exact integers
-        closer = dist2[self.next_state] < dist2[:, None]
+        closer = dist2[self.next_state[at]] < dist2[at, None]
         reward = np.where(closer, cfg.reward_closer, cfg.penalty_farther)
-        reward = np.where(self.off_grid, cfg.off_grid_penalty, reward)
+        reward = np.where(self.off_grid[at], cfg.off_grid_penalty, reward)
         if with_obstacles:
-            reward = np.where(self.terminal, cfg.crash_penalty, reward)
+            reward = np.where(terminal[at], cfg.crash_penalty, reward)
         return reward.astype(np.float32)
 
-    def heuristic_q(self, goal_cell: Cell) -> npt.NDArray[np.float32]:
+    def heuristic_q(
+        self, goal_cell: Cell, terminal: npt.NDArray[np.bool_] | None = None,
+        rows: npt.NDArray[np.int64] | None = None,
+    ) -> npt.NDArray[np.float32]:
         """The initial table of ``q_init: heuristic``, float32 [S, A].
 
         A move into a known obstacle starts at its exact value, the crash penalty (a terminal
         transition: nothing to bootstrap). Every other move starts at its value in an
         obstacle-free region: the step reward plus the discounted return of a shortest
         obstacle-free path from the next cell. Obstacles only lengthen paths, so this is an
-        upper bound that Eq. 1 lowers where detours are needed.
+        upper bound that Eq. 1 lowers where detours are needed. ``terminal`` (default: the
+        moves into obstacles) are the crash moves. With ``rows`` only those states' rows are
+        computed ([len(rows), A]).
         """
+        terminal = self.terminal if terminal is None else terminal
+        at = slice(None) if rows is None else rows
         cfg = self.config
-        reward = self.reward_table(goal_cell, with_obstacles=False)
+        reward = self.reward_table(goal_cell, with_obstacles=False, rows=rows)
         offset = np.abs(self._cells - np.asarray(goal_cell, dtype=np.int64))
         steps = offset.sum(axis=1) if cfg.connectivity == 6 else offset.max(axis=1)
         # From h >= 1 moves away: h - 1 closer-rewards, then the arrival reward.
@@ -248,10 +272,11 @@ class StrategicAgent:
             value = cfg.reward_closer * before + cfg.arrival_reward
         else:
             value = cfg.reward_closer * (1.0 - g**before) / (1.0 - g) + g**before * cfg.arrival_reward
-        q = reward + g * value[self.next_state]
+        next_state = self.next_state[at]
+        q = reward + g * value[next_state]
         goal_state = self.grid.flat_index(goal_cell)
-        q = np.where(self.next_state == goal_state, cfg.arrival_reward, q)
-        q = np.where(self.terminal, cfg.crash_penalty, q)
+        q = np.where(next_state == goal_state, cfg.arrival_reward, q)
+        q = np.where(terminal[at], cfg.crash_penalty, q)
         return np.ascontiguousarray(q, dtype=np.float32)
 
     # ------------------------------------------------------------------ training
@@ -267,26 +292,57 @@ class StrategicAgent:
         t0 = time.perf_counter()
         cfg = self.config
         goal_state = self.grid.flat_index(goal)
-        reward = self.reward_table(goal)
+        anchor_cell = self.takeoff_cell if start_cell is None else start_cell
+        component, terminal = self._corridor(anchor_cell, goal)
+        # In a corridor only its rows are computed: episodes never step from another state.
+        rows = None if terminal is self.terminal else np.flatnonzero(component.ravel())
+        reward = self._crash_outside(self.reward_table(goal, terminal=terminal, rows=rows), rows)
         if cfg.q_init == "heuristic":
-            q = self.heuristic_q(goal)
+            q = self._crash_outside(self.heuristic_q(goal, terminal, rows), rows)
         else:
             q = np.zeros(self.next_state.shape, dtype=np.float32)
         kernel_seed, start_seed = self._seed_sequence(goal_state).generate_state(2)
         rng = np.random.default_rng(start_seed)
-        component = np.flatnonzero(free_component(self.occupied, goal, cfg.connectivity).ravel())
+        component = np.flatnonzero(component.ravel())
         component = component[component != goal_state].astype(np.int32)
         from_takeoff = rng.random(cfg.episodes) < cfg.takeoff_start_fraction
-        anchor = self.takeoff_state if start_cell is None else self.grid.flat_index(start_cell)
+        anchor = self.grid.flat_index(anchor_cell)
         starts = np.where(from_takeoff, anchor, rng.choice(component, cfg.episodes)).astype(np.int32)
         goals = np.full(cfg.episodes, goal_state, dtype=np.int32)
         stats = run_episodes(
-            q, self.next_state, reward, self.terminal, starts, goals, cfg.arrival_reward, cfg,
+            q, self.next_state, reward, terminal, starts, goals, cfg.arrival_reward, cfg,
             seed=int(kernel_seed),
         )
-        result = TrainingResult(goal_cell=goal, q=q, stats=stats, train_time_s=time.perf_counter() - t0)
+        result = TrainingResult(
+            goal_cell=goal, q=q, stats=stats, train_time_s=time.perf_counter() - t0, rows=rows
+        )
         self._tables[goal] = result
         return result
+
+    def _crash_outside(
+        self, part: npt.NDArray[np.float32], rows: npt.NDArray[np.int64] | None
+    ) -> npt.NDArray[np.float32]:
+        """The [S, A] table with ``part`` in ``rows`` and the crash penalty elsewhere (None: ``part``)."""
+        if rows is None:
+            return part
+        table = np.full(self.next_state.shape, self.config.crash_penalty, dtype=np.float32)
+        table[rows] = part
+        return table
+
+    def _corridor(
+        self, anchor: Cell, goal: Cell
+    ) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+        """The cells where episodes start (the goal's free component, within the corridor) and
+        the terminal (crash) moves, [S, A]: into obstacles, and out of the corridor. The whole
+        region when ``corridor_margin_m`` is 0 or the corridor cuts the anchor off the goal."""
+        cfg = self.config
+        if cfg.corridor_margin_m > 0.0:
+            margin_cells = cfg.corridor_margin_m / self.grid.cell_size_m
+            walled = self.occupied | ~corridor_mask(self.shape, anchor, goal, margin_cells)
+            inside = free_component(walled, goal, cfg.connectivity)
+            if inside[anchor]:
+                return inside, walled.ravel()[self.next_state]
+        return free_component(self.occupied, goal, cfg.connectivity), self.terminal
 
     def set_table(self, goal_cell: object, q: npt.NDArray[np.float32]) -> None:
         """Use a table trained earlier (e.g. loaded from the Q-table store) for ``goal_cell``."""
@@ -321,7 +377,14 @@ class StrategicAgent:
         """Greedy action of every state for ``goal_cell``, ties broken once with a seeded generator."""
         goal = self._check_free("goal", goal_cell)
         rng = np.random.default_rng(self._seed_sequence(self.grid.flat_index(goal)).spawn(1)[0])
-        return greedy_policy(self.q_table(goal), rng)
+        result = self.train(goal)
+        if result.rows is None:
+            return greedy_policy(result.q, rng)
+        # A corridor's table: outside it every move is worth the crash penalty, so the first
+        # move stands for them all (a flight from there does not arrive and is re-planned).
+        policy = np.zeros(self.next_state.shape[0], dtype=np.int32)
+        policy[result.rows] = greedy_policy(result.q[result.rows], rng)
+        return policy
 
     def fly(self, goal_cell: object, start_cell: Cell | None = None) -> FlightRecord:
         """Greedy flight from ``start_cell`` (default: take-off) to ``goal_cell``."""

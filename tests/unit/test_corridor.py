@@ -1,0 +1,60 @@
+"""Corridor-restricted goal tables: the cells near the line from start to goal, walls elsewhere."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from sar_core.corridor import corridor_mask
+from sar_core.errors import ConfigError
+from sar_core.reachability import sample_destinations
+from sar_core.reference_paths import path_length_m, shortest_path
+from sar_core.rollout import FlightOutcome
+from sar_core.world import WorldConfig, build_world
+from sar_planner.strategic_agent import StrategicAgent, StrategicConfig
+
+SMALL = {"size_x_m": 300.0, "size_y_m": 300.0, "max_altitude_m": 50.0, "bs_xy_m": [150.0, 150.0],
+         "obstacle_max_height_m": 60.0}
+
+
+def test_corridor_is_the_columns_near_the_segment() -> None:
+    mask = corridor_mask((20, 10, 3), (2, 5, 0), (17, 5, 2), 2.0)
+    assert mask.shape == (20, 10, 3)
+    assert (mask.all(axis=2) == mask.any(axis=2)).all()          # whole columns
+    columns = mask[:, :, 0]
+    assert columns[2:18, 3:8].all() and not columns[2:18, :3].any() and not columns[2:18, 8:].any()
+    assert columns[0, 5] and not columns[0, 4]                   # round ends: 2 cells past the start
+    assert corridor_mask((5, 5, 1), (2, 2, 0), (2, 2, 0), 0.0).sum() == 1
+
+
+def test_a_negative_margin_is_refused() -> None:
+    with pytest.raises(ConfigError, match="margin_cells"):
+        corridor_mask((5, 5, 1), (0, 0, 0), (4, 4, 0), -1.0)
+    with pytest.raises(ConfigError, match="strategic.corridor_margin_m"):
+        StrategicConfig(corridor_margin_m=-1.0)
+
+
+def test_corridor_tables_arrive_near_the_shortest_path_and_stay_inside() -> None:
+    world = build_world(WorldConfig(seed=1, obstacle_density=0.3, **SMALL))
+    agent = StrategicAgent.from_world(world, StrategicConfig(episodes=3000, corridor_margin_m=50.0))
+    ratios = []
+    for goal in sample_destinations(world, 4, np.random.default_rng(0), min_distance_m=150.0):
+        record = agent.fly(goal)
+        assert record.outcome is FlightOutcome.ARRIVED, goal
+        inside = corridor_mask(world.shape, world.takeoff_cell, goal, 5.0)
+        assert all(inside[c] for c in record.cells), goal
+        rows = agent.train(goal).rows
+        assert rows is not None and 0 < rows.size < world.occupied.size / 2
+        outside = np.setdiff1d(np.arange(world.occupied.size), rows)
+        assert (agent.q_table(goal)[outside] == agent.config.crash_penalty).all()
+        optimum = path_length_m(shortest_path(world.occupied, world.takeoff_cell, goal), 10.0)
+        ratios.append(record.path_length_m / optimum)
+    assert np.mean(ratios) <= 1.05
+
+
+def test_a_corridor_cut_off_by_obstacles_falls_back_to_the_whole_region() -> None:
+    occupied = np.zeros((12, 12, 1), dtype=bool)
+    occupied[6, :11, 0] = True                  # a wall with its one gap at j = 11
+    agent = StrategicAgent(occupied, (0, 0, 0), StrategicConfig(episodes=2000, corridor_margin_m=20.0))
+    record = agent.fly((11, 0, 0))
+    assert record.outcome is FlightOutcome.ARRIVED
+    assert agent.train((11, 0, 0)).rows is None
