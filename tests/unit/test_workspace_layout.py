@@ -19,6 +19,7 @@ EXECUTABLES = {
     "sar_network": ["ground_link"],
     "sar_ros": [],
     "sar_sim": ["uav_sim", "mavlink_bridge", "autopilot_emulator"],
+    "sar_search": ["search_planner"],
     "sar_tools": ["sar-uav"],
 }
 

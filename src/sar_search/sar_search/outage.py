@@ -2,7 +2,8 @@
 
 The link-loss failsafe of a real autopilot (ArduPilot's FS_GCS, PX4's COM_DL_LOSS_T) fires
 when the ground link has been lost for longer than a timeout: here a *failsafe event* is a
-continuous stretch of samples below the SNR threshold that lasts longer than
+continuous stretch of samples below the outage threshold (SNR, or SINR in a network:
+``sar_core.link_quality``) that lasts longer than
 ``link_loss_timeout_s`` of flight time (sim time, from the samples' stamps). The search keeps
 counting them itself, from the ``link`` topic, until the simulator's own failsafe
 (``sim.link_loss_timeout_s``, issue 13) lands.

@@ -31,6 +31,7 @@ import numpy as np
 import numpy.typing as npt
 from sar_core.grid import Cell
 from sar_core.world import World
+
 from sar_search.notification import TargetWatch
 from sar_search.outage import NS_PER_S, OutageCounter
 from sar_search.plan import SearchPlan, SensorConfig, gap_waypoints, reassign_lost, seen_columns
@@ -83,7 +84,7 @@ class SearchMission:
 
     def __init__(
         self, world: World, sensor: SensorConfig, namespaces: Sequence[str], *,
-        snr_threshold_db: float, link_loss_timeout_s: float, speed_mps: float,
+        outage_threshold_db: float, link_loss_timeout_s: float, speed_mps: float,
         endurance_s: float, reserve_s: float, max_gap_rounds: int, silence_timeout_s: float,
         target_column: tuple[int, int] | None = None,
     ) -> None:
@@ -95,7 +96,7 @@ class SearchMission:
         self.max_gap_rounds = max_gap_rounds
         self.silence_timeout_s = silence_timeout_s
         self.uavs = [
-            UavSearch(ns, endurance_s, reserve_s, OutageCounter(snr_threshold_db, link_loss_timeout_s))
+            UavSearch(ns, endurance_s, reserve_s, OutageCounter(outage_threshold_db, link_loss_timeout_s))
             for ns in namespaces
         ]
         self.plan: SearchPlan | None = None
@@ -183,12 +184,13 @@ class SearchMission:
             self.time_to_share_ns = stamp_ns
         return self.target is not None and self.target.detect(u, now_seen, stamp_ns)
 
-    def link(self, u: int, stamp_ns: int, snr_db: float) -> bool:
-        """A link sample of UAV ``u``; True if it carried the target report to the operator now."""
+    def link(self, u: int, stamp_ns: int, quality_db: float) -> bool:
+        """A link sample of UAV ``u`` (its SNR, or SINR in a network: ``sar_core.link_quality``);
+        True if it carried the target report to the operator now."""
         uav = self.uavs[u]
         if self.start_ns is None or stamp_ns < self.start_ns or uav.state is UavState.LOST:
             return False
-        covered = uav.outage.add(stamp_ns, snr_db)
+        covered = uav.outage.add(stamp_ns, quality_db)
         return self.target is not None and self.target.link(u, stamp_ns, covered)
 
     def heard(self, u: int, now_s: float) -> None:
@@ -239,8 +241,9 @@ class SearchMission:
 
     @property
     def complete(self) -> bool:
-        """Every searchable column seen."""
-        return self.plan is not None and self.seen_cells >= self.searchable_cells
+        """Every column the plan sets out to see (``SearchPlan.work``: searchable within the
+        link-loss rule) is seen."""
+        return self.plan is not None and not bool((self.plan.work & ~self.seen).any())
 
     @property
     def finished(self) -> bool:

@@ -33,6 +33,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sar_core.errors import ConfigError
 from sar_core.grid import Cell
+from sar_core.link_quality import link_quality_map, outage_threshold_db, quality_name
 from sar_core.radio_map import RadioConfig
 from sar_core.world import WorldConfig, build_world
 from sar_ros.encoding import decode_link, encode_pose, encode_status, ns_to_stamp, position_of, stamp_to_ns
@@ -40,14 +41,14 @@ from sar_ros.node_main import run_node
 from sar_ros.parameters import ConfigParameters, ConfigSection
 from sar_ros.qos import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
 from sar_ros.shared_radio_map import shared_radio_map
+from sensor_msgs.msg import JointState
+
+from sar_ros import topics
 from sar_search.coverage_grid import coverage_values
 from sar_search.notification import TargetWatch, place_target
 from sar_search.plan import UavSpec, plan_search
 from sar_search.search_config import PREFIX, SearchConfig
 from sar_search.search_mission import SearchMission, UavState
-from sensor_msgs.msg import JointState
-
-from sar_ros import topics
 
 AREA_TOPIC = "search/area"
 PLAN_TOPIC = "search/plan"
@@ -82,7 +83,9 @@ class SearchPlannerNode(Node):
         self.config = self.params.get(SearchConfig)
         self.world = build_world(self.params.get(WorldConfig))
         radio = self.params.get(RadioConfig)
-        self.radio_map = shared_radio_map(self, self.world, radio)
+        # Outage is SINR in a network, else SNR, as every node counts it (sar_core.link_quality).
+        self.link_map = link_quality_map(self.world, radio, shared_radio_map(self, self.world, radio))
+        self._link_quantity = quality_name(radio)
         self.rng = np.random.default_rng(self.config.seed)
         namespaces = self.config.namespace_list
         self.mission = self._new_mission()
@@ -121,7 +124,7 @@ class SearchPlannerNode(Node):
         c = self.config
         return SearchMission(
             self.world, c.sensor, c.namespace_list,
-            snr_threshold_db=self.params.get(RadioConfig).snr_threshold_db,
+            outage_threshold_db=outage_threshold_db(self.params.get(RadioConfig)),
             link_loss_timeout_s=c.link_loss_timeout_s, speed_mps=c.speed_mps, endurance_s=c.endurance_s,
             reserve_s=c.reserve_s, max_gap_rounds=c.max_gap_rounds, silence_timeout_s=c.silence_timeout_s,
         )
@@ -170,7 +173,7 @@ class SearchPlannerNode(Node):
             sample = decode_link(msg)
         except ConfigError:
             return   # the arbiter counts bad samples; an outage is counted from measured ones only
-        if self.mission.link(u, sample.stamp_ns, sample.snr_db):
+        if self.mission.link(u, sample.stamp_ns, sample.quality_db(self._link_quantity)):
             assert self.mission.target is not None
             self._notify(self.mission.target)
 
@@ -219,7 +222,7 @@ class SearchPlannerNode(Node):
                         endurance_s=c.endurance_s, reserve_s=c.reserve_s) for _ in c.namespace_list]
         started = time.monotonic()
         try:
-            plan = plan_search(self.world, self.radio_map, self.area, c.sensor, team, pattern=c.pattern,
+            plan = plan_search(self.world, self.link_map, self.area, c.sensor, team, pattern=c.pattern,
                                datum_xy_m=c.datum, link_loss_timeout_s=c.link_loss_timeout_s,
                                speed_mps=c.speed_mps, rng=self.rng)
             self.mission.target = TargetWatch(place_target(plan.searchable, self.rng))

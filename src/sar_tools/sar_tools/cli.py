@@ -14,7 +14,7 @@ from collections.abc import Sequence
 
 from sar_core.errors import ConfigError
 
-COMMANDS = ("world", "link", "train", "mission", "replay", "bench")
+COMMANDS = ("world", "link", "train", "mission", "search", "replay", "bench")
 
 
 class UserError(Exception):
