@@ -172,3 +172,50 @@ def los_points(
     solid_k = np.flatnonzero(occ.any(axis=(0, 1)))
     top_m = (solid_k[-1] + 1) * float(cell_size_m) if solid_k.size else -1.0
     return _los_points(occ, float(cell_size_m), float(bs[0]), float(bs[1]), float(bs[2]), pts, float(top_m))
+
+
+@numba.njit(cache=True, parallel=True)
+def _los_segments(
+    occ: npt.NDArray[np.bool_], cell: float, starts: npt.NDArray[np.float64], ends: npt.NDArray[np.float64],
+) -> npt.NDArray[np.bool_]:
+    out = np.empty(starts.shape[0], np.bool_)
+    for n in numba.prange(starts.shape[0]):
+        out[n] = _segment_clear(
+            occ, cell, starts[n, 0], starts[n, 1], starts[n, 2], ends[n, 0], ends[n, 1], ends[n, 2]
+        )
+    return out
+
+
+@numba.njit(cache=True)
+def _los_segments_serial(
+    occ: npt.NDArray[np.bool_], cell: float, starts: npt.NDArray[np.float64], ends: npt.NDArray[np.float64],
+) -> npt.NDArray[np.bool_]:
+    out = np.empty(starts.shape[0], np.bool_)
+    for n in range(starts.shape[0]):
+        out[n] = _segment_clear(
+            occ, cell, starts[n, 0], starts[n, 1], starts[n, 2], ends[n, 0], ends[n, 1], ends[n, 2]
+        )
+    return out
+
+
+# Below this many segments the threads of a parallel loop cost more than the rays (~15 ms a call).
+PARALLEL_MIN_SEGMENTS = 20_000
+
+
+def los_segments(
+    occupied: npt.ArrayLike, cell_size_m: float, starts_m: npt.ArrayLike, ends_m: npt.ArrayLike
+) -> npt.NDArray[np.bool_]:
+    """``has_line_of_sight`` of many segments at once: starts and ends [n, 3] in metres, bool [n].
+
+    Every end must lie inside the grid's horizontal extent (not checked per point, for speed:
+    the caller builds them from cell indices).
+    """
+    occ = np.ascontiguousarray(occupied, dtype=np.bool_)
+    a = np.ascontiguousarray(starts_m, dtype=np.float64).reshape(-1, 3)
+    b = np.ascontiguousarray(ends_m, dtype=np.float64).reshape(-1, 3)
+    if a.shape != b.shape:
+        raise ConfigError("ends_m", list(b.shape), f"an array of the starts' shape {list(a.shape)}")
+    if not (math.isfinite(cell_size_m) and cell_size_m > 0):
+        raise ConfigError("cell_size_m", cell_size_m, "a finite number > 0")
+    walk = _los_segments if len(a) >= PARALLEL_MIN_SEGMENTS else _los_segments_serial
+    return walk(occ, float(cell_size_m), a, b)

@@ -1,0 +1,22 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>sar_search</name>
+  <version>0.1.0</version>
+  <description>Search missions: searchable cells of an area, balanced division among a UAV team, boustrophedon lanes and IAMSAR patterns under the link-loss rule, coverage from flown tracks. The core never imports rclpy.</description>
+  <maintainer email="maintainers@sar-uav.org">SAR UAV planner maintainers</maintainer>
+  <license>Apache-2.0</license>
+  <exec_depend>sar_core</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-shapely</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>sar_ros</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

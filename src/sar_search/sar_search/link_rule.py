@@ -1,0 +1,185 @@
+"""The link-loss rule: no continuous stretch in outage longer than the failsafe timeout.
+
+A lane that crosses a coverage hole must still be searched (people are found in holes too),
+but a UAV that stays in outage for longer than ``link_loss_timeout_s`` of flight triggers its
+link-loss failsafe. So:
+
+* a stretch of a planned track through outage cells that is short enough is flown straight;
+* a longer one is split: the UAV flies into the hole from the side where it entered, as deep as
+  it can and still be back out within the timeout, returns, goes round to the side where the
+  lane leaves the hole (through covered columns), and flies in and back out from there;
+* a cell is **safe** when an out-and-back excursion from the nearest covered cell reaches it
+  within the timeout: with ``d`` steps of flight (6-neighbours through the flight volume) to a
+  covered cell, that excursion spends ``2 d - 1`` steps in outage. Columns that no safe
+  station sees cannot be searched without breaking the rule, and the plan reports them.
+
+Times are flight times at ``speed_mps`` along cell centres.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from sar_search.division import UNREACHED, geodesic_steps
+
+Cell = tuple[int, int, int]
+
+
+def max_excursion_steps(link_loss_timeout_s: float, cell_m: float, speed_mps: float) -> int:
+    """Largest depth d (steps into outage) whose out-and-back, 2 d - 1 steps, fits the timeout."""
+    steps_in_timeout = link_loss_timeout_s * speed_mps / cell_m
+    return max(0, int(np.floor((steps_in_timeout + 1.0) / 2.0 + 1e-9)))
+
+
+def outage_depth(
+    outage: npt.NDArray[np.bool_], reachable: npt.NDArray[np.bool_], max_steps: int,
+) -> npt.NDArray[np.int32]:
+    """int32 [nx, ny, nz]: steps from each reachable cell to the nearest covered reachable cell.
+
+    0 for covered cells, 1.. for outage cells, ``max_steps + 1`` for deeper ones and for cells
+    that are not reachable. A multi-source dilation, ``max_steps`` rounds of 6-neighbour steps.
+    """
+    depth = np.full(outage.shape, max_steps + 1, dtype=np.int32)
+    reached = reachable & ~outage
+    depth[reached] = 0
+    frontier = reached.copy()
+    allowed = reachable & outage
+    for step in range(1, max_steps + 1):
+        grown = np.zeros_like(frontier)
+        grown[1:] |= frontier[:-1]
+        grown[:-1] |= frontier[1:]
+        grown[:, 1:] |= frontier[:, :-1]
+        grown[:, :-1] |= frontier[:, 1:]
+        grown[:, :, 1:] |= frontier[:, :, :-1]
+        grown[:, :, :-1] |= frontier[:, :, 1:]
+        frontier = grown & allowed & ~reached
+        if not frontier.any():
+            break
+        depth[frontier] = step
+        reached |= frontier
+    return depth
+
+
+def step_times_s(path: Sequence[Cell], cell_m: float, speed_mps: float) -> npt.NDArray[np.float64]:
+    """Flight time of each step of a cell path (len - 1 values), straight between cell centres."""
+    p = np.asarray(path, dtype=np.float64).reshape(-1, 3)
+    return np.linalg.norm(np.diff(p, axis=0), axis=1) * cell_m / speed_mps
+
+
+def outage_stretches(
+    path: Sequence[Cell], outage: npt.NDArray[np.bool_], cell_m: float, speed_mps: float,
+) -> list[tuple[int, int, float]]:
+    """Each run of consecutive outage cells of ``path``: (first index, last index, seconds).
+
+    The time counts from leaving the last covered cell to reaching the next one, minus the
+    steps spent in covered cells: a run of n outage cells between covered ones takes the n + 1
+    steps around it less one (each outage cell is held for one step), so n steps of time. A
+    run at the start or end of the path counts its steps the same way.
+    """
+    if not path:
+        return []
+    flags = np.array([bool(outage[c]) for c in path])
+    times = step_times_s(path, cell_m, speed_mps)
+    runs = []
+    n = len(path)
+    i = 0
+    while i < n:
+        if not flags[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < n and flags[j + 1]:
+            j += 1
+        # Time in outage: half of the steps into and out of the run plus the steps inside it.
+        inside = float(times[i:j].sum())
+        edges = (times[i - 1] if i > 0 else times[i] if i < n - 1 else 0.0) / 2.0
+        edges += (times[j] if j < n - 1 else times[j - 1] if j > 0 else 0.0) / 2.0
+        runs.append((i, j, inside + edges))
+        i = j + 1
+    return runs
+
+
+def covered_route(
+    station_k: npt.NDArray[np.int32], outage: npt.NDArray[np.bool_], a: Cell, b: Cell,
+) -> list[Cell] | None:
+    """Station cells from ``a`` to ``b`` through columns whose station is covered, or None."""
+    nx, ny = station_k.shape
+    has = station_k >= 0
+    ks = np.clip(station_k, 0, None)
+    covered = has & ~outage[np.arange(nx)[:, None], np.arange(ny)[None, :], ks]
+    covered[a[0], a[1]] = covered[b[0], b[1]] = True
+    dist = geodesic_steps(covered, (b[0], b[1]))
+    if dist[a[0], a[1]] == UNREACHED:
+        return None
+    route = [(a[0], a[1])]
+    while route[-1] != (b[0], b[1]):
+        i, j = route[-1]
+        here = dist[i, j]
+        for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            p, q = i + di, j + dj
+            if 0 <= p < nx and 0 <= q < ny and dist[p, q] == here - 1:
+                route.append((p, q))
+                break
+    cells = [(i, j, int(station_k[i, j])) for i, j in route]
+    cells[0], cells[-1] = a, b
+    return cells
+
+
+def enforce_limit(
+    path: list[Cell], outage: npt.NDArray[np.bool_], station_k: npt.NDArray[np.int32],
+    limit_s: float, cell_m: float, speed_mps: float,
+) -> list[Cell]:
+    """``path`` with every outage stretch longer than ``limit_s`` split into two excursions.
+
+    Each excursion goes in from one side, as far along the path as it can and still be back
+    within ``limit_s``, and returns; between them the UAV goes round through covered columns
+    (``covered_route``). Where no covered way round exists the stretch stays as it is, and the
+    caller's failsafe count will show it.
+    """
+    out: list[Cell] = []
+    i = 0
+    stretches = {s: (e, t) for s, e, t in outage_stretches(path, outage, cell_m, speed_mps)}
+    while i < len(path):
+        if i not in stretches or stretches[i][1] <= limit_s or i == 0 or stretches[i][0] == len(path) - 1:
+            end = stretches[i][0] if i in stretches else i
+            out.extend(path[i:end + 1])
+            i = end + 1
+            continue
+        j = stretches[i][0]
+        entry, exit_ = path[i - 1], path[j + 1]
+        route = covered_route(station_k, outage, entry, exit_)
+        if route is None:
+            out.extend(path[i:j + 1])
+            i = j + 1
+            continue
+        inward = _excursion(path[i - 1:j + 1], limit_s, cell_m, speed_mps)
+        outward = _excursion(path[j + 1:i - 2 if i >= 2 else None:-1], limit_s, cell_m, speed_mps)
+        out.extend(inward[1:])
+        out.extend(route[1:])
+        out.extend(outward[1:])
+        i = j + 2
+    return _dedup(out)
+
+
+def _excursion(run: list[Cell], limit_s: float, cell_m: float, speed_mps: float) -> list[Cell]:
+    """From run[0] (covered) into run[1:] (outage) and back, within ``limit_s`` in outage."""
+    times = step_times_s(run, cell_m, speed_mps)
+    depth = 0
+    for d in range(1, len(run)):
+        # Out to run[d] and back: the first and last half-steps plus twice the inner steps.
+        spent = times[0] + 2.0 * float(times[1:d].sum())
+        if spent > limit_s + 1e-9:
+            break
+        depth = d
+    return run[:depth + 1] + run[:depth][::-1]
+
+
+def _dedup(path: list[Cell]) -> list[Cell]:
+    out: list[Cell] = []
+    for c in path:
+        if not out or out[-1] != c:
+            out.append(c)
+    return out

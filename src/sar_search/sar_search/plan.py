@@ -1,0 +1,505 @@
+"""Search plans for a UAV team: who searches which columns of the area, along which waypoints.
+
+``plan_search`` is a pure function of its inputs (the generator only breaks ties):
+
+1. the area polygon is rasterised onto the ground columns (``sar_search.area``);
+2. **searchable** columns: inside the area and seen (footprint and line of sight) from the
+   station of some column, the cell the team searches from (``sar_search.visibility``);
+3. stations that an out-and-back from covered cells reaches within the link-loss timeout are
+   **safe**; searchable columns that no safe station sees are reported in
+   ``unsearchable_without_failsafe`` and left out of the work (``sar_search.link_rule``);
+4. the work is divided into contiguous, balanced parts (``sar_search.division``);
+5. each part gets its pattern (``sar_search.patterns``), sampled into a track of station cells,
+   whose long outage stretches are split into excursions, and whose misses get extra stations;
+6. the track is thinned into waypoints: a waypoint is kept where the flight leaves the straight
+   line, and legs are at most ``waypoint_spacing_m`` long.
+
+Coverage during the flight is counted from the flown track (``seen_columns``), never from the
+plan; ``gap_waypoints`` adds stations for what is still unseen, ``reassign_lost`` shares a lost
+UAV's unseen columns among the others.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from sar_core.errors import ConfigError
+from sar_core.reachability import reachable_mask
+from sar_core.world import World, column_of
+
+from sar_search.area import area_mask, area_polygon, load_area_geojson
+from sar_search.division import divide
+from sar_search.link_rule import enforce_limit, max_excursion_steps, outage_depth
+from sar_search.patterns import boustrophedon, expanding_square, sector_search
+from sar_search.visibility import NO_STATION, SensorConfig, seen_columns, seen_from, station_k
+
+__all__ = [
+    "PATTERNS", "SearchPlan", "SensorConfig", "UavSpec", "gap_waypoints", "load_area_geojson",
+    "plan_search", "reassign_lost", "seen_columns", "track_through",
+]
+
+Cell = tuple[int, int, int]
+PATTERNS = ("lanes", "expanding-square", "sector")
+
+
+@dataclass(frozen=True)
+class UavSpec:
+    """One UAV of the team.
+
+    Attributes:
+        takeoff_xy_m: take-off point (x east, y north), metres, inside the region.
+        endurance_s: flight time of a full battery, s > 0.
+        reserve_s: flight time kept back for the return, s in [0, endurance_s).
+    """
+
+    takeoff_xy_m: tuple[float, float]
+    endurance_s: float = 1800.0
+    reserve_s: float = 300.0
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.endurance_s, (int, float)) and math.isfinite(self.endurance_s)
+                and self.endurance_s > 0):
+            raise ConfigError("uav.endurance_s", self.endurance_s, "a flight time > 0 s")
+        if not (isinstance(self.reserve_s, (int, float)) and 0 <= self.reserve_s < self.endurance_s):
+            raise ConfigError("uav.reserve_s", self.reserve_s, f"a flight time in [0, {self.endurance_s}) s")
+
+    @property
+    def usable_s(self) -> float:
+        return float(self.endurance_s - self.reserve_s)
+
+
+@dataclass(frozen=True, eq=False)
+class SearchPlan:
+    """A team's search plan. Arrays are [nx, ny] over the ground columns.
+
+    Attributes:
+        searchable: inside the area and seeable from a station.
+        unsearchable_without_failsafe: searchable, but seen from no station that an excursion
+            reaches within the link-loss timeout.
+        owner: index of the UAV whose part holds the column, -1 outside the area.
+        waypoints: per UAV, the ordered station cells (i, j, k) to fly to.
+        station_k: k of each column's station cell, -1 where it has none.
+        safe: the column's station can be visited within the link-loss timeout.
+        takeoff_cells: each UAV's take-off cell.
+        turns: per UAV, the turns of its pattern (lanes: changes of lane segment).
+        lane_angle_deg: per UAV, the lane direction (deg counter-clockwise from east), None off lanes.
+        planned_gap_stations: per UAV, stations added at planning time for columns the pattern missed.
+        lost: UAVs dropped from the team (``reassign_lost``).
+    """
+
+    searchable: npt.NDArray[np.bool_]
+    unsearchable_without_failsafe: npt.NDArray[np.bool_]
+    owner: npt.NDArray[np.int32]
+    waypoints: list[list[Cell]]
+    station_k: npt.NDArray[np.int32] = field(repr=False, default=None)  # type: ignore[assignment]
+    safe: npt.NDArray[np.bool_] = field(repr=False, default=None)  # type: ignore[assignment]
+    takeoff_cells: list[Cell] = field(default_factory=list)
+    turns: list[int] = field(default_factory=list)
+    lane_angle_deg: list[float | None] = field(default_factory=list)
+    planned_gap_stations: list[int] = field(default_factory=list)
+    lost: tuple[int, ...] = ()
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    pattern: str = "lanes"
+    outage: npt.NDArray[np.bool_] | None = field(repr=False, default=None)
+    link_loss_timeout_s: float = 5.0
+    speed_mps: float = 15.0
+    respect_outage: bool = True
+    waypoint_spacing_m: float = 200.0
+
+    @property
+    def work(self) -> npt.NDArray[np.bool_]:
+        """Columns the plan sets out to see: searchable and seeable within the link-loss rule."""
+        return self.searchable & ~self.unsearchable_without_failsafe
+
+
+# --- planning --------------------------------------------------------------------------------
+
+
+def plan_search(
+    world: World,
+    radio_map: Any,
+    area_xy_m: Sequence[tuple[float, float]],
+    sensor: SensorConfig,
+    team: Sequence[UavSpec],
+    *,
+    pattern: str = "lanes",
+    datum_xy_m: tuple[float, float] | None = None,
+    link_loss_timeout_s: float = 5.0,
+    speed_mps: float = 15.0,
+    rng: np.random.Generator,
+    respect_outage: bool = True,
+    waypoint_spacing_m: float = 200.0,
+) -> SearchPlan:
+    """Plan the search of ``area_xy_m`` by ``team`` (see the module docstring).
+
+    Args:
+        world: the mission world.
+        radio_map: its radio map (``outage_mask()`` [nx, ny, nz]); None = no coverage holes.
+        area_xy_m: polygon vertices in the map frame, metres.
+        sensor: the downward camera.
+        team: one UavSpec per UAV, in team order.
+        pattern: "lanes", "expanding-square" or "sector" (the last two around the datum).
+        datum_xy_m: last known position for the datum patterns; None = the area's centroid.
+        link_loss_timeout_s: longest outage stretch allowed, s of flight.
+        speed_mps: cruise speed that turns path lengths into flight time.
+        rng: breaks ties (site sampling of the division).
+        respect_outage: False = the blind plan: the same division and pattern, no excursions
+            and no unsearchable columns (every searchable column counts as work).
+        waypoint_spacing_m: longest leg between waypoints.
+    """
+    if pattern not in PATTERNS:
+        raise ConfigError("pattern", pattern, " | ".join(PATTERNS))
+    if not team:
+        raise ConfigError("team", list(team), "one or more UavSpec")
+    for name, value in (("link_loss_timeout_s", link_loss_timeout_s), ("speed_mps", speed_mps),
+                        ("waypoint_spacing_m", waypoint_spacing_m)):
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise ConfigError(name, value, "a number > 0")
+    polygon = area_polygon(area_xy_m, world)
+    area = area_mask(polygon, world)
+    if not area.any():
+        raise ConfigError("area_xy_m", list(area_xy_m),
+                          "a polygon that holds the centre of at least one column")
+    takeoffs = [_takeoff_cell(world, u.takeoff_xy_m, r) for r, u in enumerate(team)]
+    reachable = np.ones(world.shape, dtype=bool)
+    for cell in dict.fromkeys(takeoffs):
+        reachable &= reachable_mask(dataclasses.replace(world, takeoff_cell=cell))
+    stations = station_k(world, sensor, reachable)
+    outage = _outage(world, radio_map) & reachable
+    c = world.grid.cell_size_m
+    depth_limit = max_excursion_steps(link_loss_timeout_s, c, speed_mps)
+    depth = outage_depth(outage, reachable, depth_limit)
+    has = stations != NO_STATION
+    ii, jj = np.nonzero(has)
+    station_depth = np.full(stations.shape, depth_limit + 1, dtype=np.int32)
+    station_depth[ii, jj] = depth[ii, jj, stations[ii, jj]]
+    safe = has & (station_depth <= depth_limit) if respect_outage else has
+    searchable = area & seen_from(world, sensor, _cells(stations, has))
+    unsearchable = searchable & ~seen_from(world, sensor, _cells(stations, safe)) if respect_outage \
+        else np.zeros_like(searchable)
+    work = searchable & ~unsearchable
+    starts = [(float(t[0]), float(t[1])) for t in takeoffs]
+    owner = divide(area, work, starts, [u.usable_s for u in team], rng)
+    datum = _datum(datum_xy_m, polygon, world) if pattern != "lanes" else None
+    plan = SearchPlan(
+        searchable=searchable, unsearchable_without_failsafe=unsearchable, owner=owner, waypoints=[],
+        station_k=stations, safe=safe, takeoff_cells=takeoffs, sensor=sensor, pattern=pattern,
+        outage=outage if respect_outage else None, link_loss_timeout_s=float(link_loss_timeout_s),
+        speed_mps=float(speed_mps), respect_outage=respect_outage,
+        waypoint_spacing_m=float(waypoint_spacing_m),
+    )
+    routes = [_part_route(world, plan, work & (owner == r), owner == r, takeoffs[r], team[r].usable_s, datum)
+              for r in range(len(team))]
+    return dataclasses.replace(
+        plan, waypoints=[w for w, _, _, _ in routes], turns=[t for _, t, _, _ in routes],
+        lane_angle_deg=[a for _, _, a, _ in routes], planned_gap_stations=[g for _, _, _, g in routes],
+    )
+
+
+def _takeoff_cell(world: World, xy_m: tuple[float, float], r: int) -> Cell:
+    try:
+        x, y = (float(v) for v in xy_m)
+        i, j = column_of(world.grid, [x, y])
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"team[{r}].takeoff_xy_m", xy_m, "(x, y) metres inside the region") from exc
+    free = np.flatnonzero(~world.occupied[i, j])
+    if free.size == 0:
+        raise ConfigError(f"team[{r}].takeoff_xy_m", xy_m,
+                          "a point whose column has a flyable cell below the ceiling")
+    return (int(i), int(j), int(free[0]))
+
+
+def _outage(world: World, radio_map: Any) -> npt.NDArray[np.bool_]:
+    if radio_map is None:
+        return np.zeros(world.shape, dtype=bool)
+    mask = np.asarray(radio_map.outage_mask(), dtype=bool)
+    if mask.shape != world.shape:
+        raise ConfigError("radio_map", list(mask.shape),
+                          f"a radio map of the world's grid {list(world.shape)}")
+    return mask
+
+
+def _datum(datum_xy_m: tuple[float, float] | None, polygon: Any, world: World) -> tuple[float, float]:
+    if datum_xy_m is None:
+        point = polygon.centroid if polygon.contains(polygon.centroid) else polygon.representative_point()
+        return (float(point.x), float(point.y))
+    try:
+        x, y = (float(v) for v in datum_xy_m)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError("datum_xy_m", datum_xy_m, "(x, y) metres inside the region") from exc
+    if not (0 <= x < world.config.size_x_m and 0 <= y < world.config.size_y_m):
+        raise ConfigError("datum_xy_m", [x, y],
+                          f"x in [0, {world.config.size_x_m}) and y in [0, {world.config.size_y_m}) metres")
+    return (x, y)
+
+
+def _cells(stations: npt.NDArray[np.int32], mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.int64]:
+    ii, jj = np.nonzero(mask)
+    return np.stack([ii, jj, stations[ii, jj]], axis=1).astype(np.int64)
+
+
+def _centres_m(mask: npt.NDArray[np.bool_], cell_m: float) -> npt.NDArray[np.float64]:
+    return (np.argwhere(mask) + 0.5) * cell_m
+
+
+def _part_route(
+    world: World, plan: SearchPlan, part: npt.NDArray[np.bool_], region: npt.NDArray[np.bool_],
+    start: Cell, usable_s: float, datum: tuple[float, float] | None, angle_deg: float | None = None,
+) -> tuple[list[Cell], int, float | None, int]:
+    """(waypoints, turns, lane angle, gap stations added) of one UAV's part.
+
+    ``part`` holds the columns to see, ``region`` the UAV's whole share of the area: a datum
+    pattern, shared by the team, is flown where it crosses the UAV's region.
+    """
+    if not part.any():
+        return [], 0, None, 0
+    c = world.grid.cell_size_m
+    start_xy = tuple((np.asarray(start[:2], dtype=float) + 0.5) * c)
+    spacing = plan.sensor.lane_spacing_m
+    angle: float | None = None
+    if plan.pattern == "lanes" or datum is None:
+        lanes = boustrophedon(_centres_m(part, c), spacing, c, start_xy, angle_deg)
+        polyline = [p for seg in lanes.segments for p in seg]
+        turns, angle = lanes.turns, lanes.angle_deg
+        track = _stations_along(polyline, plan.station_k, c, None)
+    else:
+        centres = _centres_m(part, c)
+        extent = float(np.abs(centres - np.asarray(datum)).max()) + c / 2.0
+        if plan.pattern == "expanding-square":
+            polyline = expanding_square(datum, spacing, extent)
+        else:
+            polyline = sector_search(datum, float(np.hypot(*(centres - np.asarray(datum)).T).max()) + c / 2.0)
+        turns = max(0, len(polyline) - 2)
+        # The team shares one pattern around the datum: each UAV flies the stretches in its part.
+        track = _stations_along(polyline, plan.station_k, c, region)
+    track = _with_rule(world, plan, track)
+    seen = seen_from(world, plan.sensor, np.asarray(track, dtype=np.int64).reshape(-1, 3))
+    gaps = _gap_tour(world, plan, part & ~seen, track[-1] if track else start, start, usable_s, seen)
+    track = _with_rule(world, plan, track + gaps)
+    return _thin(track, c, plan.waypoint_spacing_m), turns, angle, len(gaps)
+
+
+def _stations_along(
+    polyline: Sequence[tuple[float, float]], stations: npt.NDArray[np.int32], cell_m: float,
+    keep: npt.NDArray[np.bool_] | None,
+) -> list[Cell]:
+    """Station cells of the columns under a polyline, sampled every quarter cell, in order.
+
+    Columns without a station (a tall obstacle, outside the flight volume) are skipped, and so
+    are columns outside ``keep`` when it is given.
+    """
+    nx, ny = stations.shape
+    out: list[Cell] = []
+    pts = np.asarray(polyline, dtype=np.float64).reshape(-1, 2)
+    for a, b in zip(pts[:-1], pts[1:], strict=True):
+        n = max(1, int(math.ceil(np.hypot(*(b - a)) / (cell_m / 4.0))))
+        t = np.linspace(0.0, 1.0, n + 1)
+        xy = a[None, :] + t[:, None] * (b - a)[None, :]
+        ij = np.floor(xy / cell_m).astype(np.int64)
+        inside = (ij[:, 0] >= 0) & (ij[:, 0] < nx) & (ij[:, 1] >= 0) & (ij[:, 1] < ny)
+        for i, j in ij[inside]:
+            k = int(stations[i, j])
+            if k == NO_STATION or (keep is not None and not keep[i, j]):
+                continue
+            cell = (int(i), int(j), k)
+            if not out or out[-1] != cell:
+                out.append(cell)
+    return out
+
+
+def _with_rule(world: World, plan: SearchPlan, track: list[Cell]) -> list[Cell]:
+    if not plan.respect_outage or plan.outage is None or len(track) < 3:
+        return track
+    return enforce_limit(track, plan.outage, plan.station_k, plan.link_loss_timeout_s,
+                         world.grid.cell_size_m, plan.speed_mps)
+
+
+def _thin(track: list[Cell], cell_m: float, spacing_m: float, tolerance_cells: float = 0.75) -> list[Cell]:
+    """Waypoints of a cell track: the cells where it leaves the straight line from the last one.
+
+    Every cell of the track lies within ``tolerance_cells`` of the leg that replaces it, and no
+    leg is longer than ``spacing_m``.
+    """
+    if len(track) <= 2:
+        return list(track)
+    p = np.asarray(track, dtype=np.float64)
+    out = [track[0]]
+    anchor = 0
+    max_cells = max(1.0, spacing_m / cell_m)
+    j = anchor + 1
+    while j < len(track):
+        nxt = j + 1
+        if nxt >= len(track):
+            break
+        seg = p[nxt] - p[anchor]
+        length = float(np.linalg.norm(seg))
+        mids = p[anchor + 1:nxt]
+        if length > 0:
+            rel = mids - p[anchor]
+            t = np.clip(rel @ seg / length**2, 0.0, 1.0)
+            off = np.linalg.norm(rel - t[:, None] * seg[None, :], axis=1)
+        else:
+            off = np.linalg.norm(mids - p[anchor], axis=1)
+        if off.max() > tolerance_cells or length > max_cells:
+            out.append(track[j])
+            anchor = j
+        j += 1
+    out.append(track[-1])
+    return out
+
+
+def track_through(waypoints: Sequence[Cell]) -> list[Cell]:
+    """The cells a straight flight through the waypoint cells' centres crosses, in order.
+
+    Sampled every quarter cell; for checking a plan (coverage, outage stretches) without a
+    flight. A real track comes from the flown poses.
+    """
+    out: list[Cell] = []
+    pts = np.asarray(waypoints, dtype=np.float64).reshape(-1, 3) + 0.5
+    if len(pts) == 1:
+        return [tuple(int(v) for v in waypoints[0])]  # type: ignore[return-value]
+    for a, b in zip(pts[:-1], pts[1:], strict=True):
+        n = max(1, int(math.ceil(np.abs(b - a).max() * 4)))
+        t = np.linspace(0.0, 1.0, n + 1)
+        for cell in np.floor(a[None, :] + t[:, None] * (b - a)[None, :]).astype(np.int64):
+            key = (int(cell[0]), int(cell[1]), int(cell[2]))
+            if not out or out[-1] != key:
+                out.append(key)
+    return out
+
+
+# --- gaps and lost UAVs ----------------------------------------------------------------------
+
+
+def _gap_tour(
+    world: World, plan: SearchPlan, todo: npt.NDArray[np.bool_], here: Cell, home: Cell,
+    budget_s: float, seen: npt.NDArray[np.bool_],
+) -> list[Cell]:
+    """Safe stations for the ``todo`` columns, nearest first, while the time to fly there and
+    home fits ``budget_s`` (straight-line flight times)."""
+    c = world.grid.cell_size_m
+    todo = todo & ~seen
+    tours: list[Cell] = []
+    pos = np.asarray(here, dtype=np.float64)
+    home_p = np.asarray(home, dtype=np.float64)
+    spent = 0.0
+    safe_cells = _cells(plan.station_k, plan.safe)
+    reach_cells = int(math.ceil(plan.sensor.top_m * math.tan(math.radians(plan.sensor.fov_deg) / 2) / c))
+    while todo.any():
+        cols = np.argwhere(todo)
+        d = np.hypot(cols[:, 0] - pos[0], cols[:, 1] - pos[1])
+        col = cols[int(np.argmin(d))]
+        near = safe_cells[np.abs(safe_cells[:, :2] - col).max(axis=1) <= reach_cells]
+        near = near[np.argsort(np.hypot(*(near[:, :2] - col).T), kind="stable")]
+        pick = None
+        for cand in near:
+            view = seen_from(world, plan.sensor, cand[None, :])
+            if view[col[0], col[1]]:
+                pick, pick_view = cand, view
+                break
+        if pick is None:
+            todo[col[0], col[1]] = False
+            continue
+        leg_s = float(np.linalg.norm(pick - pos)) * c / plan.speed_mps
+        home_s = float(np.linalg.norm(pick - home_p)) * c / plan.speed_mps
+        if spent + leg_s + home_s > budget_s:
+            break
+        spent += leg_s
+        tours.append((int(pick[0]), int(pick[1]), int(pick[2])))
+        todo &= ~pick_view
+        pos = pick.astype(np.float64)
+    return tours
+
+
+def gap_waypoints(
+    world: World, plan: SearchPlan, seen: npt.NDArray[np.bool_], uav: int, from_cell: Cell,
+    remaining_endurance_s: float, speed_mps: float,
+) -> list[Cell]:
+    """Extra waypoints for UAV ``uav``'s searchable columns that ``seen`` does not hold yet.
+
+    Only columns the plan sets out to see (``plan.work``) of the UAV's part count. Stations are
+    taken nearest first from ``from_cell`` while the flight there and back to the take-off fits
+    ``remaining_endurance_s`` (the time left before the reserve); legs keep the link-loss rule.
+    """
+    _check_uav(plan, uav)
+    seen = np.asarray(seen, dtype=bool)
+    if seen.shape != plan.searchable.shape:
+        raise ConfigError("seen", list(seen.shape), f"a bool array of shape {list(plan.searchable.shape)}")
+    if not (math.isfinite(speed_mps) and speed_mps > 0):
+        raise ConfigError("speed_mps", speed_mps, "a number > 0")
+    plan = dataclasses.replace(plan, speed_mps=float(speed_mps))
+    start = tuple(int(v) for v in from_cell)
+    todo = plan.work & (plan.owner == uav)
+    home = plan.takeoff_cells[uav]
+    stations = _gap_tour(world, plan, todo, start, home, float(remaining_endurance_s), seen)
+    if not stations:
+        return []
+    track = _with_rule(world, plan, [start, *stations])  # type: ignore[list-item]
+    return _thin(track, world.grid.cell_size_m, plan.waypoint_spacing_m)[1:]
+
+
+def _check_uav(plan: SearchPlan, uav: int) -> None:
+    if isinstance(uav, bool) or not isinstance(uav, (int, np.integer)) or not 0 <= uav < len(plan.waypoints):
+        raise ConfigError("uav", uav, f"a UAV index in [0, {len(plan.waypoints) - 1}]")
+
+
+def reassign_lost(
+    world: World, plan: SearchPlan, seen: npt.NDArray[np.bool_], lost: Sequence[int],
+    positions: Sequence[Cell],
+) -> SearchPlan:
+    """The plan with the lost UAVs' unseen columns shared among the others.
+
+    The lost UAVs' parts are divided again (``sar_search.division``) among the UAVs still
+    flying, from their ``positions`` (one cell per UAV of the team; a lost UAV's is ignored).
+    Every UAV still flying gets new waypoints from its position: lanes over its own unseen
+    columns and its share of the orphaned ones. Lost UAVs get no waypoints.
+    """
+    n = len(plan.waypoints)
+    for u in lost:
+        _check_uav(plan, u)
+    if len(positions) != n:
+        raise ConfigError("positions", len(positions), f"one cell per UAV of the team ({n})")
+    gone = set(plan.lost) | {int(u) for u in lost}
+    alive = [r for r in range(n) if r not in gone]
+    if not alive:
+        raise ConfigError("lost", sorted(gone), "fewer UAVs than the whole team: someone must be left")
+    seen = np.asarray(seen, dtype=bool)
+    remaining = plan.work & ~seen
+    orphaned_part = np.isin(plan.owner, sorted(gone))
+    owner = plan.owner.copy()
+    if (remaining & orphaned_part).any():
+        starts = [(float(positions[r][0]), float(positions[r][1])) for r in alive]
+        own_left = np.array([(remaining & (plan.owner == r)).sum() for r in alive], dtype=np.float64)
+        # Shares that even out each UAV's total remaining work where the orphans allow it.
+        total = own_left.sum() + float((remaining & orphaned_part).sum())
+        shares = np.maximum(total / len(alive) - own_left, 0.0) + 1e-6
+        rng = np.random.default_rng(len(alive))
+        sub = divide(orphaned_part, remaining & orphaned_part, starts, shares.tolist(), rng)
+        for q, r in enumerate(alive):
+            owner[orphaned_part & (sub == q)] = r
+    new = dataclasses.replace(plan, owner=owner, lost=tuple(sorted(gone)))
+    waypoints: list[list[Cell]] = []
+    turns, angles, gaps = [], [], []
+    for r in range(n):
+        if r in gone:
+            waypoints.append([])
+            turns.append(0)
+            angles.append(None)
+            gaps.append(0)
+            continue
+        here = tuple(int(v) for v in positions[r])
+        budget = float("inf")
+        w, t, a, g = _part_route(world, dataclasses.replace(new, pattern="lanes"), remaining & (owner == r),
+                                 owner == r, here, budget, None)  # type: ignore[arg-type]
+        waypoints.append(w)
+        turns.append(t)
+        angles.append(a)
+        gaps.append(g)
+    return dataclasses.replace(new, waypoints=waypoints, turns=turns, lane_angle_deg=angles,
+                               planned_gap_stations=gaps)
