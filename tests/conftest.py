@@ -10,17 +10,26 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from domain_ids import claim_free_domain_id
 
 # Set before any test imports rclpy, so that every node (in this process or in the
 # subprocesses that tests start, which inherit the environment) keeps to loopback and
-# to a domain no other concurrent test run uses.
+# to a domain no other concurrent test run uses. A pytest-xdist worker inherits the values its
+# controller chose (``_CHOSEN_BY`` names the process that chose them), so each worker takes a
+# domain and a cache of its own: two workers in one domain would see each other's nodes.
+_CHOSEN_BY = "SAR_UAV_TEST_ENV_CHOSEN_BY"
+_inherited = os.environ.get(_CHOSEN_BY, str(os.getpid())) != str(os.getpid())
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-os.environ.setdefault("ROS_DOMAIN_ID", str(10 + os.getpid() % 90))
+if "ROS_DOMAIN_ID" not in os.environ or _inherited:
+    _DOMAIN_ID, _DOMAIN_LOCK = claim_free_domain_id()
+    os.environ["ROS_DOMAIN_ID"] = str(_DOMAIN_ID)
 # The nodes share one radio map per machine through a cache directory (sar_core.radio_map_cache);
 # a run of its own starts empty, so no test passes on a map another run left behind.
-_OWN_CACHE_DIR = None if "SAR_UAV_CACHE_DIR" in os.environ else tempfile.mkdtemp(prefix="sar-uav-test-cache-")
+_own_cache = "SAR_UAV_CACHE_DIR" not in os.environ or _inherited
+_OWN_CACHE_DIR = tempfile.mkdtemp(prefix="sar-uav-test-cache-") if _own_cache else None
 if _OWN_CACHE_DIR is not None:
     os.environ["SAR_UAV_CACHE_DIR"] = _OWN_CACHE_DIR
+os.environ[_CHOSEN_BY] = str(os.getpid())
 
 
 def pytest_sessionfinish(session: object, exitstatus: int) -> None:
