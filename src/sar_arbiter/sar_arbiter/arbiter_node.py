@@ -26,7 +26,12 @@ Flow of one flight:
    region or enters a known obstacle. If the chosen move would, the best allowed strategic
    move is flown instead, and with no allowed move the flight ends as ``stuck``.
 5. The flight ends at arrival, crash, ``mission.max_steps`` moves or stuck; no setpoint
-   follows. The final status carries the flown cells and the SNR measured at each step.
+   follows. The final status carries the flown cells and the SNR measured at each step (in a
+   network, ``radio.sites_file``, the SINR: outage steps count SINR below
+   ``radio.sinr_threshold_db``, as the simulator's failsafe does).
+6. The flight is interrupted (state ``failsafe``) when the vehicle's ``status`` (``uav_sim``)
+   says a link-loss failsafe is engaged (``failsafe`` = ``rtl`` or ``hold``): the vehicle flies
+   by itself now, so no setpoint follows either.
 
 Faults (``sar_arbiter.liveness``; deadlines on the steady wall clock, checked by a timer, so
 they hold when sim time stops with the simulator):
@@ -56,8 +61,10 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sar_core.errors import ConfigError
 from sar_core.grid import Cell
+from sar_core.link_quality import outage_threshold_db, quality_name
 from sar_core.radio_map import RadioConfig
 from sar_core.reachability import reachable_mask
 from sar_core.world import WorldConfig, build_world
@@ -91,6 +98,14 @@ from sar_arbiter.mission_tracker import MissionConfig, Outcome
 from sar_arbiter.visits import ProposalBook
 from sar_ros import topics
 
+# The simulated vehicle's status name (sar_sim's uav_sim node): its `failsafe` ends a flight.
+VEHICLE_STATUS_NAME = "uav_sim"
+# Every node's status shares the topic: room for a burst of them, and a late (restarted)
+# arbiter still gets the vehicle's latched last one.
+VEHICLE_STATUS_QOS = QoSProfile(
+    depth=16, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
+
 # The input deadlines are checked this many times per (shortest) deadline: a silence is noticed
 # at most a fifth of a deadline late.
 CHECKS_PER_DEADLINE = 5
@@ -116,9 +131,10 @@ class ArbiterNode(Node):
         self.world = build_world(self.params.get(WorldConfig))
         self.reachable = reachable_mask(self.world, connectivity)
         radio = self.params.get(RadioConfig)
+        self.link_quantity = quality_name(radio)
         self.flight = FlightArbiter(
             self.world, connectivity, self.params.get(ArbiterConfig), self.params.get(MissionConfig),
-            radio.snr_threshold_db,
+            outage_threshold_db(radio),
         )
         self.tracker = self.flight.tracker
         self.action_names = self.flight.action_names
@@ -152,6 +168,7 @@ class ArbiterNode(Node):
         self.create_subscription(PoseStamped, topics.GOAL, self._on_goal, COMMAND_QOS)
         self.create_subscription(PoseStamped, topics.POSE, self._on_pose, SENSOR_QOS)
         self.create_subscription(JointState, topics.LINK, self._on_link, SENSOR_QOS)
+        self.create_subscription(DiagnosticArray, topics.STATUS, self._on_status, VEHICLE_STATUS_QOS)
         self.create_subscription(
             JointState, topics.STRATEGIC_PROPOSAL, lambda m: self._on_proposal(STRATEGIC, m), COMMAND_QOS
         )
@@ -248,7 +265,21 @@ class ArbiterNode(Node):
         except ConfigError as error:
             self._count_bad("link", error)
             return
-        self.tracker.record_link(sample.stamp_ns, sample.snr_db)
+        self.tracker.record_link(sample.stamp_ns, sample.quality_db(self.link_quantity))
+
+    def _on_status(self, msg: DiagnosticArray) -> None:
+        # Every node publishes on `status`; only the vehicle's failsafe ends a flight.
+        for status in msg.status:
+            if status.name != VEHICLE_STATUS_NAME:
+                continue
+            values = {kv.key: kv.value for kv in status.values}
+            action = values.get("failsafe", "")
+            if action and self.tracker.interrupt(
+                f"the vehicle's link-loss failsafe engaged ({action}) after "
+                f"{values.get('link_outage_s', '?')} s of outage"
+            ):
+                self.get_logger().warning(f"flight interrupted: {self.tracker.end_reason}")
+                self._end_flight()
 
     def _on_proposal(self, source: str, msg: JointState) -> None:
         try:
@@ -418,7 +449,7 @@ class ArbiterNode(Node):
         level = DiagnosticStatus.OK
         if self.tracker.outcome in (Outcome.CRASHED, Outcome.STUCK):
             level = DiagnosticStatus.ERROR
-        elif self.tracker.outcome is Outcome.TIMED_OUT or self.state_override:
+        elif self.tracker.outcome in (Outcome.TIMED_OUT, Outcome.FAILSAFE) or self.state_override:
             level = DiagnosticStatus.WARN
         now = self.get_clock().now().to_msg()
         self._status_pub.publish(encode_status(now, self.get_name(), values, level, str(values["state"])))

@@ -7,10 +7,14 @@ Pure Python (no rclpy): the arbiter node feeds it what it sees, and publishes wh
   action came from, and the SNR measured at the pose the decision answered (filled in by
   ``record_link`` when the ``link`` sample with that stamp arrives, NaN until then).
 * The final cell (goal or crash site) is recorded as a last step with no action.
-* An *outage step* is a step whose measured SNR is below ``radio.snr_threshold_db``.
+* An *outage step* is a step whose measured link quantity is below its threshold: the SNR below
+  ``radio.snr_threshold_db``, or in a network the SINR below ``radio.sinr_threshold_db``
+  (``sar_core.link_quality``; the field is still called ``snr_db``).
 * Arrival = the UAV is in the goal cell; crash = the UAV is in an occupied cell (a pose
   outside the region is a bad message, refused before it gets here); timed out =
-  ``mission.max_steps`` decisions without arriving; stuck = the arbiter found no allowed move.
+  ``mission.max_steps`` decisions without arriving; stuck = the arbiter found no allowed move;
+  failsafe = interrupted: the vehicle left the mission by itself (its link-loss failsafe,
+  ``interrupt``).
 """
 
 from __future__ import annotations
@@ -61,7 +65,7 @@ class MissionConfig:
 
 
 class Outcome(enum.Enum):
-    """State of the arbiter's flight; the last four end it."""
+    """State of the arbiter's flight; the last five end it."""
 
     IDLE = "idle"            # no goal yet
     FLYING = "flying"        # a goal is accepted; steps are being decided
@@ -69,6 +73,7 @@ class Outcome(enum.Enum):
     CRASHED = "crashed"
     TIMED_OUT = "timed_out"
     STUCK = "stuck"
+    FAILSAFE = "failsafe"  # interrupted: the vehicle's link-loss failsafe took over (RTL, hold)
 
     @property
     def final(self) -> bool:
@@ -163,6 +168,17 @@ class MissionTracker:
         if self.outcome is Outcome.FLYING:
             self.outcome = Outcome.STUCK
             self.end_reason = reason
+
+    def interrupt(self, reason: str) -> bool:
+        """End the flight because the vehicle left it (a failsafe); True if a flight was under way.
+
+        No final step is recorded: the vehicle flies on by itself, and its steps are not decisions.
+        """
+        if self.outcome is not Outcome.FLYING:
+            return False
+        self.outcome = Outcome.FAILSAFE
+        self.end_reason = reason
+        return True
 
     def _finish(self, outcome: Outcome, cell: Cell, stamp_ns: int, reason: str) -> None:
         snr_db = self._links.get(stamp_ns, math.nan)

@@ -20,7 +20,9 @@ with types, QoS and rates).
   stays (``sar_ros.proposal_gate``).
 * Every ``link`` sample is paired with the pose of the same stamp and fed to
   ``CoverageAgent.observe`` (radio-map estimate and reward changes; a fraction of a
-  millisecond). With ``online.enabled`` false the agent stays frozen (the baseline).
+  millisecond): its ``sinr_db`` in a network (``radio.sites_file``; the estimate is then of
+  SINR with the threshold ``radio.sinr_threshold_db``), else its ``snr_db``.
+  With ``online.enabled`` false the agent stays frozen (the baseline).
 * A retraining thread (not an executor callback) runs ``CoverageAgent.refresh`` with the
   ``coverage.online_budget_s`` time budget whenever observations queued work, and
   publishes the new ``policy_version`` when the table changed. Readers keep using the
@@ -29,6 +31,7 @@ with types, QoS and rates).
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from dataclasses import dataclass
@@ -42,6 +45,7 @@ from rclpy.node import Node
 from sar_core.actions import action_names
 from sar_core.errors import ConfigError
 from sar_core.grid import Cell
+from sar_core.link_quality import link_quality_map
 from sar_core.params import check_fields, spec, to_flat
 from sar_core.qtable_store import QTableStore, StoreError
 from sar_core.radio_map import RadioConfig
@@ -117,9 +121,14 @@ class CoverageNode(Node):
         self.world = build_world(self.params.get(WorldConfig))
         radio = self.params.get(RadioConfig)
         self.radio = radio
-        self.agent = CoverageAgent.from_world(
-            self.world, shared_radio_map(self, self.world, radio),
+        # In a network the estimate predicts and learns SINR (outage below radio.sinr_threshold_db),
+        # else SNR: the quantity the simulator's failsafe and the arbiter's outage count use.
+        quality = link_quality_map(self.world, radio, shared_radio_map(self, self.world, radio))
+        self.link_quantity = quality.quantity
+        self.agent = CoverageAgent(
+            self.world.occupied, self.world.takeoff_cell, quality.value_db, quality.threshold_db,
             self.params.get(CoverageConfig), self.params.get(RadioEstimateConfig),
+            self.world.grid.cell_size_m,
         )
         self.action_names = action_names(self.agent.config.connectivity)
         self._pairer: StampPairer[Cell, float] = StampPairer(self.params.get(OnlineConfig).pairing_window)
@@ -356,8 +365,15 @@ class CoverageNode(Node):
             return
         if not self._ready.is_set() or not self.params.get(OnlineConfig).enabled:
             return
+        value_db = sample.quality_db(self.link_quantity)
+        if math.isnan(value_db):
+            with self._lock:
+                self.bad_messages += 1
+                self.last_refusal = f"link without {self.link_quantity} (the scenario has a network)"
+            self.get_logger().warning(self.last_refusal, throttle_duration_sec=5.0)
+            return
         with self._lock:
-            pair = self._pairer.add_b(sample.stamp_ns, sample.snr_db)
+            pair = self._pairer.add_b(sample.stamp_ns, value_db)
         if pair is not None:
             self._observe(*pair)
 

@@ -95,6 +95,12 @@ class LinkSample:
         """The entry that decides outage (``sar_core.link_quality.quality_name``): SINR or SNR."""
         return self.sinr_db if quantity == "sinr_db" else self.snr_db
 
+    @property
+    def outage_quantity_db(self) -> float:
+        """The SINR when the sample carries one (a network), else the SNR: for readers that do
+        not know the scenario's radio section (the mission runner, a bag's replay)."""
+        return self.snr_db if math.isnan(self.sinr_db) else self.sinr_db
+
 
 def encode_link(
     stamp: Time, snr_db: float, rsrp_dbm: float,

@@ -107,7 +107,8 @@ def read_flight(bag_dir: str | Path, arbiter_node: str = "arbiter") -> RecordedF
                 elif connection.topic == names["link"]:
                     with contextlib.suppress(ConfigError):  # the client keeps measured values only
                         sample = decode_link(msg)
-                        trace.on_link(sample.stamp_ns, sample.snr_db)
+                        # As the live runner: the SINR when the link carries it (a network).
+                        trace.on_link(sample.stamp_ns, sample.outage_quantity_db)
     except ReaderError as error:
         raise BagError(f"{path}: not a readable rosbag2 bag ({error})") from error
     return flight

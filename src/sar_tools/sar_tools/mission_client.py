@@ -32,7 +32,7 @@ from sar_tools.mission_runner import MISSION_NODES, NodeGroup, NodeProcess, sign
 
 # Arbiter states that end a flight, and the state of a refused goal (the arbiter's; the
 # strategic agent's when it cannot plan for the goal the arbiter accepted).
-FINAL_STATES = frozenset({"arrived", "crashed", "timed_out", "stuck"})
+FINAL_STATES = frozenset({"arrived", "crashed", "timed_out", "stuck", "failsafe"})
 REFUSED_STATE = "refused"
 # Agents report "idle" once they can take a goal (the coverage agent after its training).
 READY_STATE = "idle"
@@ -132,7 +132,8 @@ class MissionClient(Node):
             sample = decode_link(msg)
         except ConfigError:
             return   # the arbiter counts bad samples; the trace keeps measured values only
-        self.trace.on_link(sample.stamp_ns, sample.snr_db)
+        # In a network the link carries the SINR, and outage is by SINR (sar_core.link_quality).
+        self.trace.on_link(sample.stamp_ns, sample.outage_quantity_db)
 
     def _on_decision(self, msg: String) -> None:
         assert self.trace is not None

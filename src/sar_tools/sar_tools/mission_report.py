@@ -27,6 +27,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import numpy.typing as npt  # noqa: E402
 from sar_core.grid import Cell  # noqa: E402
+from sar_core.link_quality import outage_threshold_db, quality_name  # noqa: E402
 from sar_core.radio_map import RadioMap  # noqa: E402
 from sar_core.reference_paths import path_length_m, shortest_path  # noqa: E402
 from sar_core.world import World  # noqa: E402
@@ -147,7 +148,8 @@ def build_report(
     cells: list[Cell] = [s.cell for s in steps]
     snr = [s.snr_db for s in steps]
     sources = [s.source for s in steps]
-    threshold_db = float(radio_map.config.snr_threshold_db)
+    # In a network (radio.sites_file) the trace holds the SINR and outage is by its threshold.
+    threshold_db = outage_threshold_db(radio_map.config)
     flown = [
         {
             "cell": list(cell),
@@ -183,7 +185,10 @@ def build_report(
         "measured_steps": len(measured),
         "outage_steps": outage_steps,
         "outage_pct": round(100.0 * outage_steps / len(measured), 2) if measured else 0.0,
-        "snr_threshold_db": threshold_db,
+        "snr_threshold_db": float(radio_map.config.snr_threshold_db),
+        "link_quantity": quality_name(radio_map.config),
+        "outage_threshold_db": threshold_db,
+        **_link_report(sim),
         "path_length_m": round(length_m, 3),
         "optimal_path_length_m": None if optimum_m is None else round(optimum_m, 3),
         "path_ratio": round(length_m / optimum_m, 4) if optimum_m else None,
@@ -195,6 +200,20 @@ def build_report(
         "flown": flown,
         "optimal_cells": [list(c) for c in optimum] if optimum else [],
         **_supervision_report(supervision or Supervision()),
+    }
+
+
+def _link_report(sim: Mapping[str, str]) -> dict[str, Any]:
+    """The vehicle's link figures of the flight (``uav_sim``'s last status; zeros without one):
+    handovers and ping-pongs (a network), the longest continuous outage of flight time, the
+    link-loss failsafe's triggers and the action it engaged ("" when none)."""
+    return {
+        "handovers": int(_json_value(sim, "handovers", 0)),
+        "ping_pongs": int(_json_value(sim, "ping_pongs", 0)),
+        "longest_outage_s": float(_json_value(sim, "longest_outage_s", 0.0)),
+        "failsafe_events": int(_json_value(sim, "failsafe_events", 0)),
+        "failsafe": sim.get("failsafe", ""),
+        "link_loss_action": sim.get("link_loss_action", ""),
     }
 
 
@@ -216,8 +235,13 @@ def summary_lines(report: Mapping[str, Any]) -> list[str]:
                  f"from cell {report['start_cell']}, arbiter mode {report['arbiter_mode'] or '?'}")
     lines.append(f"  arrived        {'yes' if report['arrived'] else 'no'}")
     lines.append(f"  crashes        {report['crashes']}")
+    quantity = "SINR" if report["link_quantity"] == "sinr_db" else "SNR"
     lines.append(f"  outage steps   {report['outage_steps']} of {report['measured_steps']} measured "
-                 f"({report['outage_pct']:.1f} %), SNR threshold {report['snr_threshold_db']:g} dB")
+                 f"({report['outage_pct']:.1f} %), {quantity} threshold {report['outage_threshold_db']:g} dB")
+    failsafe = f", engaged {report['failsafe']}" if report["failsafe"] else ""
+    lines.append(f"  link           longest outage {report['longest_outage_s']:.1f} s, "
+                 f"{report['failsafe_events']} failsafe events (action {report['link_loss_action'] or '?'}"
+                 f"{failsafe}), {report['handovers']} handovers, {report['ping_pongs']} ping-pongs")
     optimum = report["optimal_path_length_m"]
     if optimum:
         lines.append(f"  path length    {report['path_length_m']:.0f} m in {report['steps']} steps; "
@@ -327,7 +351,8 @@ def render_flight_png(
         ax_map.plot((flown[:, 0] + 0.5) * c, (flown[:, 1] + 0.5) * c, "-", color="orange", lw=2.0,
                     label=f"flown ({report['path_length_m']:.0f} m)")
         outage = [
-            i for i, s in enumerate(report["flown"]) if s["snr_db"] is not None and s["snr_db"] < threshold
+            i for i, s in enumerate(report["flown"])
+            if s["snr_db"] is not None and s["snr_db"] < report["outage_threshold_db"]
         ]
         if outage:
             ax_map.plot((flown[outage, 0] + 0.5) * c, (flown[outage, 1] + 0.5) * c, "x", color="red",
@@ -370,7 +395,7 @@ def _snr_panel(ax: Any, report: Mapping[str, Any], cell_size_m: float) -> None:
     predicted = np.array([s["map_snr_db"] for s in report["flown"]])
     ax.plot(steps, measured, ".-", ms=3, lw=0.8, label="measured (link)")
     ax.plot(steps, predicted, "-", lw=1.2, alpha=0.8, label="radio model")
-    ax.axhline(report["snr_threshold_db"], color="red", ls=":", label="outage threshold")
+    ax.axhline(report["outage_threshold_db"], color="red", ls=":", label="outage threshold")
     ax.set_xlabel("step")
     ax.set_ylabel("SNR (dB)")
     ax.legend(loc="upper left", fontsize=8)
