@@ -10,6 +10,10 @@ and 5 km give 1, 4, 9 and 25 km^2. Per size:
   on a tiny world first), and, for the default mission goal (the reachable cell farthest
   from take-off, i.e. corner to corner), the strategic table (``goal_planner.train_plan``)
   and the coverage goal table (``CoverageAgent.set_goal``), each alone;
+* with ``--destinations N``: the strategic tables of N random reachable destinations (seed
+  2024), each flown greedily from take-off and, trained anchored there as the node re-plans,
+  from one random reachable start: arrival share, mean and worst flown / optimal moves
+  (``shortest_path``, the A* optimum on the same grid and moves) and the training time;
 * the whole UAV stack over DDS (the four node processes as ``sar-uav mission`` starts them):
   start-up until every node is ready, then the goal, and the time from sending it to the
   arbiter's first setpoint and to the coverage agent's goal table (both agents train their
@@ -106,6 +110,41 @@ def core_figures(scenario: Scenario) -> dict[str, Any]:
         "coverage_goal_table_s": coverage_s, "strategic_flight": flight,
         "coverage_q_learning_s": training.q_learning_s, "coverage_polish_s": training.polish_s,
     }
+
+
+def destination_figures(scenario: Scenario, n: int) -> dict[str, Any]:
+    """Arrival and path ratio of the strategic tables of ``n`` random destinations, from take-off
+    and from random starts (a table anchored at the start, as the node re-plans)."""
+    from sar_core.reachability import sample_destinations
+    from sar_core.reference_paths import shortest_path
+    from sar_planner.goal_planner import PlanFlights
+
+    world = build_world(scenario.world)
+    config = scenario.section(StrategicConfig, StrategicConfig.PREFIX)
+    flights = PlanFlights(world, config)
+    rng = np.random.default_rng(2024)
+    reachable = reachable_mask(world)
+    goals = sample_destinations(world, n, rng, reachable=reachable)
+    starts = sample_destinations(world, n, rng, reachable=reachable)
+    out: dict[str, Any] = {"n": n}
+    for label, anchors in (("takeoff", [None] * n), ("random_start", starts)):
+        ratios, arrived, train_s = [], 0, []
+        for goal, anchor in zip(goals, anchors, strict=True):
+            start = world.takeoff_cell if anchor is None else anchor
+            if start == goal:
+                continue
+            began = time.perf_counter()
+            plan = train_plan(world, config, goal, anchor)
+            train_s.append(time.perf_counter() - began)
+            record = flights.flight(plan, start)
+            if record.outcome.name == "ARRIVED":
+                arrived += 1
+                ratios.append(record.steps / (len(shortest_path(world.occupied, start, goal)) - 1))
+        out[label] = {"flights": len(train_s), "arrival_pct": 100.0 * arrived / max(len(train_s), 1),
+                      "ratio_mean": float(np.mean(ratios)) if ratios else math.nan,
+                      "ratio_worst": float(np.max(ratios)) if ratios else math.nan,
+                      "train_s_mean": float(np.mean(train_s)), "train_s_max": float(np.max(train_s))}
+    return out
 
 
 def _greedy_flight(world: Any, config: StrategicConfig, plan: Any) -> str:
@@ -271,6 +310,13 @@ def table(rows: list[dict[str, Any]]) -> str:
             add(f"peak RSS {name} MB", [r["stack"]["node_peak_rss_mb"][name] for r in rows], ".0f")
         add("stack peak RSS sum MB", [r["stack"]["stack_peak_rss_mb"] for r in rows], ".0f")
         add("stack peak PSS sum MB", [r["stack"]["stack_peak_pss_mb"] for r in rows], ".0f")
+    for r in (r for r in rows if "destinations" in r):
+        for label in ("takeoff", "random_start"):
+            d = r["destinations"][label]
+            lines.append(f"  {r['area_km2']:g} km2, {d['flights']} random destinations from {label}: "
+                         f"arrival {d['arrival_pct']:.1f} %, flown/optimal mean {d['ratio_mean']:.4f}, "
+                         f"worst {d['ratio_worst']:.3f}, table {d['train_s_mean']:.2f} s mean, "
+                         f"{d['train_s_max']:.2f} s max")
     for r in (r for r in rows if "core" in r):
         lines.append(f"  {r['area_km2']:g} km2: grid {r['core']['shape']}, goal {r['core']['goal']}, "
                      f"strategic greedy flight {r['core']['strategic_flight']}")
@@ -287,6 +333,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cache", choices=("on", "off"), default="on",
                         help="the nodes share one radio map through a cache file, new for each size "
                              "(on, the default), or each computes its own (off)")
+    parser.add_argument("--scenario", default=SCENARIO,
+                        help=f"scenario name or file to cut to each size (default {SCENARIO})")
+    parser.add_argument("--destinations", type=int, default=0, metavar="N",
+                        help="also fly the strategic tables of N random destinations (default 0: none)")
     parser.add_argument("--json", metavar="PATH", help="write the figures (JSON) here")
     args = parser.parse_args(argv)
     try:
@@ -295,7 +345,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--sizes-km: got {args.sizes_km!r}; accepted: numbers separated by commas")
     if not sizes or not all(0.2 <= s <= 20.0 for s in sizes):
         parser.error(f"--sizes-km: got {args.sizes_km!r}; accepted: edges in [0.2, 20] km")
-    base = load_scenario(SCENARIO)
+    if args.destinations < 0:
+        parser.error(f"--destinations: got {args.destinations}; accepted: a whole number >= 0")
+    base = load_scenario(args.scenario)
     load_before = Path("/proc/loadavg").read_text().split()[:3]
     rows = []
     with tempfile.TemporaryDirectory(prefix="bench-scale-") as tmp:
@@ -309,13 +361,15 @@ def main(argv: list[str] | None = None) -> int:
             row: dict[str, Any] = {"size_km": size_km, "area_km2": size_km**2, "cells": cells}
             if not args.no_core:
                 row["core"] = core_figures(scenario)
+            if args.destinations > 0:
+                row["destinations"] = destination_figures(scenario, args.destinations)
             if not args.no_stack:
                 cache_dir = str(directory / f"cache-{size_km:g}km") if args.cache == "on" else ""
                 row["stack"] = stack_figures(scenario, directory / f"logs-{size_km:g}km", cache_dir)
             rows.append(row)
             print(f"  measured {size_km:g} km: {json.dumps(row, default=str)}", file=sys.stderr)
     load_after = Path("/proc/loadavg").read_text().split()[:3]
-    print(f"bench scale: scenario {SCENARIO}, radio map cache {args.cache}, {os.cpu_count()} cores, "
+    print(f"bench scale: scenario {args.scenario}, radio map cache {args.cache}, {os.cpu_count()} cores, "
           f"load average {' '.join(load_before)} before, {' '.join(load_after)} after")
     print(table(rows))
     if args.json:

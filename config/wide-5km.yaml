@@ -36,6 +36,11 @@
     strategic:
       max_steps: 5000          # step cap of one training episode, moves
       rollout_max_steps: 10000 # step cap of a greedy flight, moves
+      # A goal's table is trained in the corridor within 500 m of the line from the anchor
+      # (take-off or re-plan cell) to the goal: a 5 km flight trains over a fifth of the cells,
+      # and 20 000 episodes are enough there (docs/learning.md "Scale").
+      corridor_margin_m: 500.0 # corridor half-width, m
+      episodes: 20000          # training episodes per destination
     coverage:
       max_steps: 2000          # band table: step cap of one training episode, moves
       goal_max_steps: 2500     # goal table: step cap of one training episode, moves
