@@ -14,9 +14,10 @@ State and search
     cell). A move into an outage cell makes r + 1, into a covered cell r = 0. For a bound L,
     a breadth-first search over the states with r <= L finds the fewest moves to the goal
     under that bound, or that none exists; the least feasible L is found by bisection between
-    0 and the longest run of the fewest-outage path (``min_outage_path``, feasible by
-    construction). The search runs over walks, not only simple paths: stepping out of an
-    outage region into a covered cell and back in breaks a run, and may be the optimum.
+    1 and the longest run of the fewest-outage path (``min_outage_path``, feasible by
+    construction; a path without outage is returned as it is). The search runs over walks,
+    not only simple paths: stepping out of an outage region into a covered cell and back in
+    breaks a run, and may be the optimum.
 
 Only 6-connectivity (every move one cell, so that moves are the length and a run of n cells
 lasts n moves' flight time). Pure numpy + a numba kernel; no rclpy.
@@ -125,7 +126,11 @@ def min_longest_outage_path(
         cells = np.unravel_index(np.array(states[::-1]) // (bound + 1), shape)
         return [(int(i), int(j), int(k)) for i, j, k in zip(*cells, strict=True)]
 
-    lo, hi = 0, longest_run_cells(fewest, outage)
+    hi = longest_run_cells(fewest, outage)
+    if hi == 0:
+        return LongestOutagePath(fewest, 0)  # no outage at all: the shortest such path
+    # Every path enters an outage cell (the fewest-outage one does), so no bound below 1 is feasible.
+    lo = 1
     best = search(hi)
     while lo < hi:
         mid = (lo + hi) // 2
