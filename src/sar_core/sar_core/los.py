@@ -199,7 +199,7 @@ def _los_segments_serial(
 
 
 # Below this many segments the threads of a parallel loop cost more than the rays (~15 ms a call).
-PARALLEL_MIN_SEGMENTS = 20_000
+PARALLEL_MIN_SEGMENTS = 200_000
 
 
 def los_segments(

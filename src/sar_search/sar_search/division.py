@@ -6,13 +6,23 @@ every column goes to the UAV whose weighted distance to it is least, and the wei
 iterated until each UAV's share of the work matches its target. Two changes make the parts
 contiguous by construction, so DARP's connectivity repair step is not needed:
 
-* the distance is geodesic, counted in steps through the area's own columns (4-neighbours),
-  not straight-line, so a part never jumps across a notch of the polygon;
+* the distance is geodesic, the cost of the cheapest path through the area's own columns
+  (4-neighbours), not straight-line, so a part never jumps across a notch of the polygon. Each
+  column costs 1 plus a small seeded jitter (below ``JITTER``): with plain step counts the
+  bisector of two diagonal sites is a whole quadrant of ties, so the shares could only move in
+  large chunks, while the jitter spreads the differences so that a column at a time can move;
 * the weight is additive, ``d_r(x) - w_r``, not multiplicative. If column x goes to UAV r,
   every column y on a shortest path from r's site to x has ``d_r(y) = d_r(x) - d(x, y)`` while
   ``d_s(y) >= d_s(x) - d(x, y)`` for every other s, so y goes to r too: each part is star-shaped
   around its site along shortest paths, hence connected (ties break to the lower index, which
   keeps the argument exact).
+
+Step counts leave whole lines of ties (two sites in a row have the same difference of
+distances all along the line between them), so the weights alone move the shares in lines
+of columns. The last columns move one at a time across the border (``_refine``): a column
+goes to a neighbouring part with less work only when the columns of its own part around it
+stay connected without it (a local test on its 3 x 3 neighbourhood, which is enough to keep
+the whole part connected), so the parts stay contiguous.
 
 The sites are spread over the area first (farthest-point sampling, then a few Lloyd steps)
 and only then matched to the UAVs by take-off distance, so a team that takes off from one
@@ -33,8 +43,9 @@ import numpy as np
 import numpy.typing as npt
 
 UNREACHED = np.iinfo(np.int32).max
-MAX_BALANCE_ITERATIONS = 400
+MAX_BALANCE_ITERATIONS = 300
 LLOYD_STEPS = 6
+JITTER = 0.05
 
 
 def geodesic_steps(mask: npt.NDArray[np.bool_], source: tuple[int, int]) -> npt.NDArray[np.int32]:
@@ -57,6 +68,28 @@ def geodesic_steps(mask: npt.NDArray[np.bool_], source: tuple[int, int]) -> npt.
         reached |= frontier
         step += 1
     return dist
+
+
+def geodesic_cost(
+    mask: npt.NDArray[np.bool_], source: tuple[int, int], cost: npt.NDArray[np.float64],
+) -> npt.NDArray[np.float64]:
+    """float [nx, ny]: cost of the cheapest 4-neighbour path from ``source`` through ``mask``,
+    each column entered costing ``cost`` there; inf outside the reach. Vectorised relaxation,
+    repeated until nothing improves (about the region's diameter in rounds)."""
+    dist = np.full(mask.shape, np.inf)
+    if not mask[source]:
+        return dist
+    dist[source] = 0.0
+    entry = np.where(mask, cost, np.inf)
+    while True:
+        best = dist.copy()
+        np.minimum(best[1:, :], dist[:-1, :] + entry[1:, :], out=best[1:, :])
+        np.minimum(best[:-1, :], dist[1:, :] + entry[:-1, :], out=best[:-1, :])
+        np.minimum(best[:, 1:], dist[:, :-1] + entry[:, 1:], out=best[:, 1:])
+        np.minimum(best[:, :-1], dist[:, 1:] + entry[:, :-1], out=best[:, :-1])
+        if np.array_equal(best, dist):
+            return dist
+        dist = best
 
 
 def components(mask: npt.NDArray[np.bool_]) -> list[npt.NDArray[np.bool_]]:
@@ -118,42 +151,101 @@ def _match_sites(
 
 
 def balance(
-    dist: npt.NDArray[np.int32], region: npt.NDArray[np.bool_], work: npt.NDArray[np.bool_],
+    dist: npt.NDArray[np.float64], region: npt.NDArray[np.bool_], work: npt.NDArray[np.bool_],
     targets: npt.NDArray[np.float64],
 ) -> npt.NDArray[np.int32]:
     """int32 [nx, ny]: owner of each region column, argmin_r (dist_r - w_r) with balanced weights.
 
-    ``dist`` is [n, nx, ny] geodesic steps from each site; ``targets`` the work each UAV should get.
+    ``dist`` is [n, nx, ny] geodesic costs from each site; ``targets`` the work each UAV should get.
     """
     n = dist.shape[0]
-    d = dist.astype(np.float64)
+    d = np.where(region[None], dist, np.inf)
     weights = np.zeros(n)
     best, best_error = None, np.inf
+    cells = work & region
     for _ in range(MAX_BALANCE_ITERATIONS):
         owner = np.argmin(d - weights[:, None, None], axis=0).astype(np.int32)
-        counts = np.bincount(owner[work & region], minlength=n).astype(np.float64)
+        counts = np.bincount(owner[cells], minlength=n).astype(np.float64)
         error = counts - targets
         worst = float(np.abs(error).max())
         if worst < best_error:
             best, best_error = owner, worst
         if worst <= 1.0:
             break
-        # Columns gained per unit of weight ~ the length of the part's border: step by it.
-        border = np.array([max(1, _border_length(owner == r, region)) for r in range(n)])
-        weights -= 0.5 * error / border
+        # Columns gained per unit of weight ~ the length of the part's border, about twice the
+        # square root of its size for a compact part: step by it, damped.
+        weights -= 0.5 * error / (2.0 * np.sqrt(np.maximum(counts, 1.0)))
         weights -= weights.mean()
     assert best is not None
-    return np.where(region, best, -1).astype(np.int32)
+    owner = np.where(region, best, -1).astype(np.int32)
+    return _refine(owner, region, work, targets, d - weights[:, None, None])
 
 
-def _border_length(part: npt.NDArray[np.bool_], region: npt.NDArray[np.bool_]) -> int:
-    other = region & ~part
-    edge = np.zeros_like(part)
-    edge[1:, :] |= other[:-1, :]
-    edge[:-1, :] |= other[1:, :]
-    edge[:, 1:] |= other[:, :-1]
-    edge[:, :-1] |= other[:, 1:]
-    return int((edge & part).sum())
+def _keeps_connected(part: npt.NDArray[np.bool_], i: int, j: int) -> bool:
+    """True if the part's 4-neighbours of (i, j) stay 4-connected within its 3 x 3 ring without it."""
+    nx, ny = part.shape
+    ring = [(-1, -1), (-1, 0), (-1, 1), (0, 1), (1, 1), (1, 0), (1, -1), (0, -1)]
+    inside = [0 <= i + a < nx and 0 <= j + b < ny and bool(part[i + a, j + b]) for a, b in ring]
+    # Walk round the ring: runs of part cells, each joined through corners only if the edge
+    # cells beside them are part cells too (4-connectivity).
+    edges = [n for n in (1, 3, 5, 7) if inside[n]]
+    if len(edges) <= 1:
+        return True
+    runs, current = [], []
+    start = next(n for n in range(8) if not inside[n]) if not all(inside) else 0
+    for step in range(8):
+        n = (start + step) % 8
+        if inside[n] and not (n % 2 == 0 and not (inside[(n - 1) % 8] and inside[(n + 1) % 8])):
+            current.append(n)
+        elif current:
+            runs.append(current)
+            current = []
+    if current:
+        runs.append(current)
+    holding = [r for r in runs if any(n in (1, 3, 5, 7) for n in r)]
+    return len(holding) == 1
+
+
+def _refine(
+    owner: npt.NDArray[np.int32], region: npt.NDArray[np.bool_], work: npt.NDArray[np.bool_],
+    targets: npt.NDArray[np.float64], score: npt.NDArray[np.float64],
+) -> npt.NDArray[np.int32]:
+    """Move single work columns across borders, from more work to less, keeping parts connected."""
+    n = len(targets)
+    owner = owner.copy()
+    cells = work & region
+    for _ in range(int(cells.sum())):
+        counts = np.bincount(owner[cells], minlength=n).astype(np.float64)
+        error = counts - targets
+        moved = False
+        for r in np.argsort(-error):
+            if error[r] <= 0.5:
+                break
+            mine = owner == r
+            for s in np.argsort(error):
+                if error[r] - error[s] <= 1.0 or s == r:
+                    continue
+                theirs = owner == s
+                near = np.zeros_like(theirs)
+                near[1:, :] |= theirs[:-1, :]
+                near[:-1, :] |= theirs[1:, :]
+                near[:, 1:] |= theirs[:, :-1]
+                near[:, :-1] |= theirs[:, 1:]
+                candidates = np.argwhere(mine & near & cells)
+                # Nearest to flipping first: the least margin of r's score over s's.
+                margin = score[s][tuple(candidates.T)] - score[r][tuple(candidates.T)]
+                for i, j in candidates[np.argsort(margin, kind="stable")]:
+                    if mine.sum() > 1 and _keeps_connected(mine, int(i), int(j)):
+                        owner[i, j] = s
+                        moved = True
+                        break
+                if moved:
+                    break
+            if moved:
+                break
+        if not moved:
+            break
+    return owner
 
 
 def divide(
@@ -182,7 +274,8 @@ def divide(
     share = share / share.sum()
     sites = _spread_sites(main, n, rng) if main.sum() >= n else [tuple(np.argwhere(main)[0])] * n
     sites = _match_sites(sites, np.asarray(starts_ij, dtype=np.float64))
-    dist = np.stack([geodesic_steps(main, s) for s in sites])
+    cost = 1.0 + JITTER * rng.random(area.shape)
+    dist = np.stack([geodesic_cost(main, s, cost) for s in sites])
     total = float((work & main).sum())
     owner = balance(dist, main, work, share * total)
     for piece in pieces[1:]:

@@ -164,6 +164,34 @@ def enforce_limit(
     return _dedup(out)
 
 
+def escape_path(
+    outage: npt.NDArray[np.bool_], reachable: npt.NDArray[np.bool_], start: Cell, max_steps: int,
+) -> list[Cell] | None:
+    """Cells from ``start`` to the nearest covered reachable cell (6-neighbours through reachable
+    cells), at most ``max_steps`` steps; [start] if it is covered; None if none is that near."""
+    if not outage[start]:
+        return [start]
+    shape = outage.shape
+    parent: dict[Cell, Cell | None] = {start: None}
+    frontier = [start]
+    for _ in range(max_steps):
+        grown: list[Cell] = []
+        for i, j, k in frontier:
+            for di, dj, dk in ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)):
+                c = (i + di, j + dj, k + dk)
+                if c in parent or not all(0 <= c[a] < shape[a] for a in range(3)) or not reachable[c]:
+                    continue
+                parent[c] = (i, j, k)
+                if not outage[c]:
+                    path = [c]
+                    while parent[path[-1]] is not None:
+                        path.append(parent[path[-1]])  # type: ignore[arg-type]
+                    return path[::-1]
+                grown.append(c)
+        frontier = grown
+    return None
+
+
 def _excursion(run: list[Cell], limit_s: float, cell_m: float, speed_mps: float) -> list[Cell]:
     """From run[0] (covered) into run[1:] (outage) and back, within ``limit_s`` in outage."""
     times = step_times_s(run, cell_m, speed_mps)

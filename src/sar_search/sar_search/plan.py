@@ -35,7 +35,7 @@ from sar_core.world import World, column_of
 
 from sar_search.area import area_mask, area_polygon, load_area_geojson
 from sar_search.division import divide
-from sar_search.link_rule import enforce_limit, max_excursion_steps, outage_depth
+from sar_search.link_rule import enforce_limit, escape_path, max_excursion_steps, outage_depth
 from sar_search.patterns import boustrophedon, expanding_square, sector_search
 from sar_search.visibility import NO_STATION, SensorConfig, seen_columns, seen_from, station_k
 
@@ -107,6 +107,7 @@ class SearchPlan:
     sensor: SensorConfig = field(default_factory=SensorConfig)
     pattern: str = "lanes"
     outage: npt.NDArray[np.bool_] | None = field(repr=False, default=None)
+    reachable: npt.NDArray[np.bool_] | None = field(repr=False, default=None)
     link_loss_timeout_s: float = 5.0
     speed_mps: float = 15.0
     respect_outage: bool = True
@@ -190,7 +191,8 @@ def plan_search(
     plan = SearchPlan(
         searchable=searchable, unsearchable_without_failsafe=unsearchable, owner=owner, waypoints=[],
         station_k=stations, safe=safe, takeoff_cells=takeoffs, sensor=sensor, pattern=pattern,
-        outage=outage if respect_outage else None, link_loss_timeout_s=float(link_loss_timeout_s),
+        outage=outage if respect_outage else None, reachable=reachable,
+        link_loss_timeout_s=float(link_loss_timeout_s),
         speed_mps=float(speed_mps), respect_outage=respect_outage,
         waypoint_spacing_m=float(waypoint_spacing_m),
     )
@@ -278,11 +280,17 @@ def _part_route(
         turns = max(0, len(polyline) - 2)
         # The team shares one pattern around the datum: each UAV flies the stretches in its part.
         track = _stations_along(polyline, plan.station_k, c, region)
-    track = _with_rule(world, plan, track)
+    track = _with_rule(world, plan, [start, *track])
     seen = seen_from(world, plan.sensor, np.asarray(track, dtype=np.int64).reshape(-1, 3))
-    gaps = _gap_tour(world, plan, part & ~seen, track[-1] if track else start, start, usable_s, seen)
-    track = _with_rule(world, plan, track + gaps)
-    return _thin(track, c, plan.waypoint_spacing_m), turns, angle, len(gaps)
+    gaps = _gap_tour(world, plan, part & ~seen, track[-1], start, usable_s, seen)
+    track = _with_rule(world, plan, track + _as_excursions(world, plan, gaps))
+    return _thin(track, c, plan.waypoint_spacing_m, _flags(plan, track))[1:], turns, angle, len(gaps)
+
+
+def _flags(plan: SearchPlan, track: list[Cell]) -> npt.NDArray[np.bool_] | None:
+    if plan.outage is None:
+        return None
+    return np.array([bool(plan.outage[c]) for c in track], dtype=bool)
 
 
 def _stations_along(
@@ -313,18 +321,51 @@ def _stations_along(
     return out
 
 
+def _densify(track: list[Cell], stations: npt.NDArray[np.int32], cell_m: float) -> list[Cell]:
+    """``track`` with the station cells of the columns between consecutive cells that are not
+    neighbours, so that a check of the track sees what a straight flight would cross."""
+    out: list[Cell] = track[:1]
+    for a, b in zip(track[:-1], track[1:], strict=True):
+        if max(abs(a[n] - b[n]) for n in range(3)) > 1:
+            line = [((a[0] + 0.5) * cell_m, (a[1] + 0.5) * cell_m),
+                    ((b[0] + 0.5) * cell_m, (b[1] + 0.5) * cell_m)]
+            ends = (a[:2], b[:2])
+            out.extend(c for c in _stations_along(line, stations, cell_m, None) if c[:2] not in ends)
+        out.append(b)
+    return out
+
+
 def _with_rule(world: World, plan: SearchPlan, track: list[Cell]) -> list[Cell]:
-    if not plan.respect_outage or plan.outage is None or len(track) < 3:
+    if not plan.respect_outage or plan.outage is None or len(track) < 2:
         return track
-    return enforce_limit(track, plan.outage, plan.station_k, plan.link_loss_timeout_s,
+    dense = _densify(track, plan.station_k, world.grid.cell_size_m)
+    return enforce_limit(dense, plan.outage, plan.station_k, plan.link_loss_timeout_s,
                          world.grid.cell_size_m, plan.speed_mps)
 
 
-def _thin(track: list[Cell], cell_m: float, spacing_m: float, tolerance_cells: float = 0.75) -> list[Cell]:
+def _as_excursions(world: World, plan: SearchPlan, stations: list[Cell]) -> list[Cell]:
+    """The stations in order, each one in outage flown as an out-and-back from its nearest
+    covered cell, so that no visit is a stretch that the link-loss rule would split away."""
+    if not plan.respect_outage or plan.outage is None:
+        return stations
+    limit = max_excursion_steps(plan.link_loss_timeout_s, world.grid.cell_size_m, plan.speed_mps)
+    reachable = plan.reachable if plan.reachable is not None else ~world.occupied
+    out: list[Cell] = []
+    for s in stations:
+        way_out = escape_path(plan.outage, reachable, s, limit)
+        out.extend([s] if way_out is None else [*way_out[::-1], *way_out[1:]])
+    return out
+
+
+def _thin(
+    track: list[Cell], cell_m: float, spacing_m: float, outage: npt.NDArray[np.bool_] | None = None,
+    tolerance_cells: float = 0.75,
+) -> list[Cell]:
     """Waypoints of a cell track: the cells where it leaves the straight line from the last one.
 
     Every cell of the track lies within ``tolerance_cells`` of the leg that replaces it, and no
-    leg is longer than ``spacing_m``.
+    leg is longer than ``spacing_m``. With ``outage`` (a flag per track cell) the cells on each
+    side of an edge of coverage are kept, so that a leg never cuts into a hole.
     """
     if len(track) <= 2:
         return list(track)
@@ -346,7 +387,8 @@ def _thin(track: list[Cell], cell_m: float, spacing_m: float, tolerance_cells: f
             off = np.linalg.norm(rel - t[:, None] * seg[None, :], axis=1)
         else:
             off = np.linalg.norm(mids - p[anchor], axis=1)
-        if off.max() > tolerance_cells or length > max_cells:
+        edge = outage is not None and (outage[j] != outage[j + 1] or outage[j] != outage[j - 1])
+        if off.max() > tolerance_cells or length > max_cells or edge:
             out.append(track[j])
             anchor = j
         j += 1
@@ -440,8 +482,8 @@ def gap_waypoints(
     stations = _gap_tour(world, plan, todo, start, home, float(remaining_endurance_s), seen)
     if not stations:
         return []
-    track = _with_rule(world, plan, [start, *stations])  # type: ignore[list-item]
-    return _thin(track, world.grid.cell_size_m, plan.waypoint_spacing_m)[1:]
+    track = _with_rule(world, plan, [start, *_as_excursions(world, plan, stations)])  # type: ignore[list-item]
+    return _thin(track, world.grid.cell_size_m, plan.waypoint_spacing_m, _flags(plan, track))[1:]
 
 
 def _check_uav(plan: SearchPlan, uav: int) -> None:
