@@ -13,7 +13,16 @@ Definitions (every percentage is in [0, 100]):
   flights only (a crashed or looping flight has no comparable length): the mean length, the
   mean of length / A* length of the same destination, and the mean of moves - A* moves;
 * ``coverage_moves_mean``: moves on which the arbiter took the coverage agent's action
-  against the strategic one (0 for the exact planners).
+  against the strategic one (0 for the exact planners);
+* the link-loss failsafe (``sar_core.link_failsafe``, given the flight time of one move
+  ``step_s`` and the scenario's ``sim.link_loss_timeout_s``): each entered cell is one sample of
+  one move's flight time, ``longest_outage_s_mean`` is the mean over flights of the longest run
+  of consecutive outage cells in seconds, ``failsafe_events_mean`` the runs longer than the
+  timeout per flight and ``failsafe_flight_pct`` the share of flights with at least one. The
+  failsafe is counted, never flown: a flight goes on after it (with ``rtl`` or ``hold`` the
+  simulator would end it there);
+* ``handovers_mean``: A3 handovers per flight (``sar_core.handover``, one RSRP sample per entered
+  cell, ``ScoredFlight.handovers``); between the sectors of the one mast in a single-site scenario.
 
 A metric with no flight to average (e.g. no arrival) is None.
 """
@@ -26,6 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from sar_core.errors import ConfigError
+from sar_core.link_failsafe import outage_runs_s
 from sar_core.rollout import FlightOutcome, FlightRecord
 
 # Two-sided 95 % quantiles of Student's t for 1..30 degrees of freedom.
@@ -39,7 +49,8 @@ _Z975 = 1.959964
 METRICS = (
     "arrival_pct", "crash_pct", "timeout_pct", "outage_step_pct", "outage_flight_pct",
     "outage_steps_mean", "path_length_m_mean", "path_ratio_mean", "extra_steps_mean",
-    "coverage_moves_mean",
+    "coverage_moves_mean", "longest_outage_s_mean", "failsafe_events_mean", "failsafe_flight_pct",
+    "handovers_mean",
 )
 
 
@@ -51,6 +62,7 @@ class ScoredFlight:
     astar_length_m: float
     astar_steps: int
     coverage_moves: int = 0
+    handovers: int = 0
 
 
 def outage_steps(record: FlightRecord, snr_threshold_db: float) -> int:
@@ -64,8 +76,12 @@ def _mean(values: Sequence[float]) -> float | None:
     return float(np.mean(values)) if len(values) else None
 
 
-def flight_metrics(flights: Sequence[ScoredFlight], snr_threshold_db: float) -> dict[str, float | None]:
-    """The metrics of the module docstring for ``flights`` (one method, scenario and seed)."""
+def flight_metrics(
+    flights: Sequence[ScoredFlight], snr_threshold_db: float, step_s: float | None = None,
+    timeout_s: float = 5.0,
+) -> dict[str, float | None]:
+    """The metrics of the module docstring for ``flights`` (one method, scenario and seed); the
+    failsafe metrics are None without ``step_s``."""
     n = len(flights)
     if n == 0:
         raise ConfigError("flights", 0, "at least one flight")
@@ -85,6 +101,24 @@ def flight_metrics(flights: Sequence[ScoredFlight], snr_threshold_db: float) -> 
                                   if f.astar_length_m > 0]),
         "extra_steps_mean": _mean([f.record.steps - f.astar_steps for f in arrived]),
         "coverage_moves_mean": float(np.mean([f.coverage_moves for f in flights])),
+        **_failsafe_metrics(flights, snr_threshold_db, step_s, timeout_s),
+        "handovers_mean": float(np.mean([f.handovers for f in flights])),
+    }
+
+
+def _failsafe_metrics(
+    flights: Sequence[ScoredFlight], threshold_db: float, step_s: float | None, timeout_s: float
+) -> dict[str, float | None]:
+    if step_s is None:
+        return {"longest_outage_s_mean": None, "failsafe_events_mean": None, "failsafe_flight_pct": None}
+    # NaN (the solid cell of a crash) is no outage, as in ``outage_steps``.
+    runs = [outage_runs_s([v < threshold_db for v in f.record.snr_db[1:]], step_s, timeout_s)
+            for f in flights]
+    events = [r.failsafe_events for r in runs]
+    return {
+        "longest_outage_s_mean": float(np.mean([r.longest_outage_s for r in runs])),
+        "failsafe_events_mean": float(np.mean(events)),
+        "failsafe_flight_pct": 100.0 * sum(1 for e in events if e > 0) / len(flights),
     }
 
 

@@ -32,12 +32,14 @@ PAPER_TABLE_II: dict[str, dict[str, float]] = {
 }
 METHOD_COLOURS = {
     "table_ii": "0.35", "paper": "#ff7f0e", "default": "#1f77b4", "astar": "#9467bd", "min_outage": "#2ca02c",
+    "min_longest_outage": "#17becf",
 }
 COLUMNS = (
     ("arrival_pct", "Arrival %", 1), ("crash_pct", "Crash %", 1), ("timeout_pct", "Timeout %", 1),
     ("outage_step_pct", "Outage steps %", 1), ("outage_flight_pct", "Outage flights %", 1),
     ("path_ratio_mean", "Path / A*", 3), ("extra_steps_mean", "Extra steps", 1),
-    ("coverage_moves_mean", "Coverage moves", 1),
+    ("coverage_moves_mean", "Coverage moves", 1), ("longest_outage_s_mean", "Longest outage s", 1),
+    ("failsafe_flight_pct", "Failsafe flights %", 1), ("handovers_mean", "Handovers", 1),
 )
 
 
@@ -82,7 +84,10 @@ def markdown_table(results: Mapping[str, Any], command: str = "") -> str:
         f"{per_seed} random reachable destinations per seed, {seeds} seed(s) per scenario; "
         "mean ± half-width of the 95 % confidence interval over seeds (Student's t; none for one seed). "
         "Outage = a move into a cell whose SNR is below the threshold, on the scenario's radio map "
-        "(the ground truth of every method). Path / A*, extra steps: arrived flights only.",
+        "(the ground truth of every method). Path / A*, extra steps: arrived flights only. "
+        "Longest outage: the longest run of consecutive outage cells, in s of flight time; failsafe "
+        "flights: those with a run longer than sim.link_loss_timeout_s (5 s, ArduPilot FS_GCS_TIMEOUT), "
+        "counted, not flown; handovers: A3 (3 dB, 160 ms) between the sectors.",
         "¹ Table II has one \"Outage Events\" figure per scenario; the paper's text reads it as the "
         "share of flights (1 %, 10 %) and of locations (25 %). It is shown under both outage columns.",
     ]
