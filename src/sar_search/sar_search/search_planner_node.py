@@ -57,6 +57,8 @@ COVERAGE_TOPIC = "search/coverage"
 DETECTIONS_TOPIC = "search/detections"
 NOTIFICATIONS_TOPIC = "search/notifications"
 ARBITER = "arbiter"
+# A tick later than this many periods means the process stood still (see _was_running).
+STALL_TICKS = 3
 # States of the search in search/status; the last two end it.
 WAITING_AREA, WAITING_UAVS, SEARCHING, DONE, FAILED = "waiting_for_area", "waiting_for_uavs", "searching", \
     "done", "failed"
@@ -95,6 +97,7 @@ class SearchPlannerNode(Node):
         self.refused_areas = 0
         self._started_wall_s = time.monotonic()
         self._coverage_published = -1
+        self._last_tick_s = time.monotonic()
 
         self._status_pub = self.create_publisher(DiagnosticArray, STATUS_TOPIC, LATCHED_QOS)
         self._coverage_pub = self.create_publisher(OccupancyGrid, COVERAGE_TOPIC, LATCHED_QOS)
@@ -194,7 +197,7 @@ class SearchPlannerNode(Node):
         """Timer: start when every UAV listens, drop silent UAVs, end, publish progress."""
         if self.state == WAITING_UAVS:
             self._start_if_ready()
-        elif self.state == SEARCHING:
+        elif self.state == SEARCHING and self._was_running(time.monotonic()):
             lost, goals = self.mission.lost_after(time.monotonic())
             for u in lost:
                 self.get_logger().warning(f"{self.config.namespace_list[u]} silent for "
@@ -205,6 +208,13 @@ class SearchPlannerNode(Node):
             self._end_if_finished()
         self._publish_coverage()
         self._publish_status()
+
+    def _was_running(self, now_s: float) -> bool:
+        """False when this process itself stood still since the last tick (a starved CPU): the
+        poses and statuses that arrived meanwhile are still queued, so no UAV can be judged
+        silent before they are taken."""
+        previous, self._last_tick_s = self._last_tick_s, now_s
+        return now_s - previous <= STALL_TICKS * self.config.status_period_s
 
     def _start_if_ready(self) -> None:
         unmatched = [ns for ns, pub in zip(self.config.namespace_list, self._goal_pubs, strict=True)

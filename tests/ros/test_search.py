@@ -1,0 +1,166 @@
+"""``sar-uav search`` end to end over real DDS: two UAV stacks, the planner, a report, a UAV lost.
+
+Each test runs the real command as a subprocess (the ROS domain is this test run's, from
+tests/conftest.py): two UAV stacks in ``/uav1`` and ``/uav2`` and the ``search_planner``, nine
+processes, search a corner of ``SMALL_WORLD`` (helpers/small_scenario.py), where a stack starts
+in seconds. The report is checked against an independent re-derivation: the plan's searchable
+columns computed here from the same inputs, and what the flown tracks saw (``seen_columns``).
+
+The team fault: once ``/uav2`` has flown to two of its waypoints, its simulator is killed with
+SIGKILL; the planner hears neither pose nor status from it, drops it after the silence timeout,
+and ``/uav1`` sees the rest of ``/uav2``'s part.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from helpers import Probe
+from helpers.procfs import pids_with_argument
+from helpers.small_scenario import write_small_scenario
+from sar_core.link_quality import link_quality_map
+from sar_core.radio_map import RadioConfig, compute_radio_map
+from sar_core.scenario import load_scenario
+from sar_core.world import build_world
+from sar_search.plan import SearchPlan, SensorConfig, UavSpec, plan_search, seen_columns
+from sar_tools.mission_client import STATUS_QOS
+
+SCENARIO = "900mhz-5pct"
+SPEED_FACTOR = 20.0
+HEIGHT_AGL_M = 20.0
+SEED = 0
+SEARCH_TIMEOUT_S = 120.0
+SILENCE_TIMEOUT_S = 2.0
+SMALL_AREA = [0.0, 0.0, 60.0, 0.0, 60.0, 60.0, 0.0, 60.0]
+FAULT_AREA = [0.0, 0.0, 100.0, 0.0, 100.0, 60.0, 0.0, 60.0]
+NAMESPACES = ("/uav1", "/uav2")
+
+
+@pytest.fixture(scope="module")
+def scenario(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return write_small_scenario(SCENARIO, tmp_path_factory.mktemp("search") / "small-900-search.yaml")
+
+
+def search_command(scenario: Path, area: list[float], json_path: Path, *args: str) -> list[str]:
+    return [sys.executable, "-m", "sar_tools.cli", "search", "--scenario", str(scenario), "--uavs", "2",
+            "--area", *map(str, area), "--speed-factor", str(SPEED_FACTOR),
+            "--height-agl-m", str(HEIGHT_AGL_M),
+            "--seed", str(SEED), "--silence-timeout-s", str(SILENCE_TIMEOUT_S), "--json", str(json_path),
+            "--timeout-s", str(SEARCH_TIMEOUT_S), *args]
+
+
+def expected_plan(scenario: Path, area: list[float]) -> tuple[object, SensorConfig, SearchPlan]:
+    """The plan the planner makes from the same inputs (its generator is seeded with --seed)."""
+    loaded = load_scenario(scenario)
+    world = build_world(loaded.world)
+    radio = loaded.section(RadioConfig, "radio.")
+    link_map = link_quality_map(world, radio, compute_radio_map(world, radio))
+    sensor = SensorConfig(height_agl_m=HEIGHT_AGL_M)
+    takeoff = tuple(float(v) for v in world.grid.cell_center_m(world.takeoff_cell)[:2])
+    team = [UavSpec(takeoff_xy_m=takeoff) for _ in NAMESPACES]
+    vertices = [(area[n], area[n + 1]) for n in range(0, len(area), 2)]
+    plan = plan_search(world, link_map, vertices, sensor, team, rng=np.random.default_rng(SEED))
+    return world, sensor, plan
+
+
+def seen_by(world: object, sensor: SensorConfig, track: list[list[int]]) -> np.ndarray:
+    return seen_columns(world, sensor, [tuple(c) for c in track])
+
+
+def no_processes_left(scenario: Path) -> bool:
+    """No live process was started with this test's scenario file (every node is stopped)."""
+    return not pids_with_argument(str(scenario))
+
+
+def test_two_uavs_search_the_area_and_the_report_re_derives(scenario: Path, tmp_path: Path) -> None:
+    report_path = tmp_path / "search.json"
+    command = search_command(scenario, SMALL_AREA, report_path, "--png", str(tmp_path / "s.png"))
+    result = subprocess.run(command, capture_output=True, text=True, timeout=SEARCH_TIMEOUT_S + 120)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "search done" in result.stdout
+    report = json.loads(report_path.read_text())
+    world, sensor, plan = expected_plan(scenario, SMALL_AREA)
+    assert report["searchable_cells"] == int(plan.searchable.sum()) > 0
+    assert report["sensor"] == {"fov_deg": sensor.fov_deg, "height_agl_m": HEIGHT_AGL_M,
+                                "overlap": sensor.overlap}
+    assert [u["namespace"] for u in report["uavs"]] == list(NAMESPACES)
+    # Coverage from where the UAVs flew, re-derived from the tracks: every searchable column.
+    seen = np.zeros_like(plan.searchable)
+    for uav in report["uavs"]:
+        assert uav["track"][0] == list(world.takeoff_cell) and not uav["lost"]
+        assert uav["distance_m"] >= 10.0 * (len(uav["track"]) - 1) - 1e-6
+        seen |= seen_by(world, sensor, uav["track"])
+    assert bool(np.all(seen[plan.searchable]))
+    assert report["seen_cells"] == report["searchable_cells"] and report["seen_pct"] == 100.0
+    assert report["time_to_95pct_s"] is not None and report["time_to_95pct_s"] > 0
+    target = report["target"]
+    assert plan.searchable[tuple(target["cell"])]
+    assert target["detected_by"] in NAMESPACES
+    finder = report["uavs"][NAMESPACES.index(target["detected_by"])]
+    assert seen_by(world, sensor, finder["track"])[tuple(target["cell"])]
+    assert 0.0 < target["detection_time_s"] <= target["notification_time_s"]
+    assert (tmp_path / "s.png").stat().st_size > 10_000
+    assert no_processes_left(scenario)
+
+
+def uav_sim_of(namespace: str, scenario: Path) -> int:
+    """The pid of this test's uav_sim in ``namespace``."""
+    pids = set(pids_with_argument(f"__ns:={namespace}")) & set(pids_with_argument(str(scenario)))
+    sims = [pid for pid in pids
+            if Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")[1].endswith(b"uav_sim")]
+    assert len(sims) == 1, sims
+    return sims[0]
+
+
+def test_a_uav_killed_mid_search_is_dropped_and_the_other_sees_its_part(
+    scenario: Path, tmp_path: Path, ros_context: None
+) -> None:
+    report_path = tmp_path / "fault.json"
+    log = (tmp_path / "search.out").open("w")
+    proc = subprocess.Popen(search_command(scenario, FAULT_AREA, report_path), stdout=log,
+                            stderr=subprocess.STDOUT, text=True)
+    probe = Probe("search_fault_probe")
+    statuses: list[dict] = []
+
+    def on_status(msg: DiagnosticArray) -> None:
+        statuses.extend({kv.key: kv.value for kv in s.values}
+                        for s in msg.status if s.name == "search_planner")
+
+    probe.node.create_subscription(DiagnosticArray, "/search/status", on_status, STATUS_QOS)
+
+    def uav2_goals() -> int:
+        if not statuses or statuses[-1].get("state") != "searching":
+            return 0
+        return int(json.loads(statuses[-1]["uavs"])[1]["goals_sent"])
+
+    try:
+        probe.wait_for(lambda: uav2_goals() >= 3 or proc.poll() is not None, SEARCH_TIMEOUT_S,
+                       "/uav2 on its third waypoint")
+        assert proc.poll() is None, (tmp_path / "search.out").read_text()
+        os.kill(uav_sim_of("/uav2", scenario), signal.SIGKILL)
+        assert proc.wait(timeout=SEARCH_TIMEOUT_S) == 0, (tmp_path / "search.out").read_text()
+    finally:
+        probe.close()
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            proc.wait(timeout=30)
+        log.close()
+    report = json.loads(report_path.read_text())
+    uav1, uav2 = report["uavs"]
+    assert uav2["lost"] and not uav1["lost"] and report["reassignments"] == 1
+    assert report["vehicle_exits"] == {"/uav2": -signal.SIGKILL}
+    world, sensor, plan = expected_plan(scenario, FAULT_AREA)
+    seen1, seen2 = seen_by(world, sensor, uav1["track"]), seen_by(world, sensor, uav2["track"])
+    assert bool(np.all((seen1 | seen2)[plan.searchable])) and report["seen_pct"] == 100.0
+    # /uav2 left columns of its part unseen, and /uav1 saw them.
+    left = (plan.owner == 1) & plan.searchable & ~seen2
+    assert left.any() and bool(np.all(seen1[left]))
+    assert no_processes_left(scenario)
