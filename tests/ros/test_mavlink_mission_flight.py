@@ -31,15 +31,17 @@ def free_udp_port() -> int:
         return int(s.getsockname()[1])
 
 
-def run_mission(port: int, tmp_path: Path) -> tuple[subprocess.CompletedProcess[str], dict]:
+def run_mission(
+    port: int, tmp_path: Path, scenario: str = SCENARIO, goal_m: tuple[float, float, float] = GOAL_M
+) -> tuple[subprocess.CompletedProcess[str], dict]:
     report_path = tmp_path / "report.json"
     command = [
         str(REPO / "scripts" / "sar-uav"),
         "mission",
         "--scenario",
-        SCENARIO,
+        scenario,
         "--goal",
-        *(str(v) for v in GOAL_M),
+        *(str(v) for v in goal_m),
         "--mavlink",
         f"udpin:127.0.0.1:{port}",
         "--json",
