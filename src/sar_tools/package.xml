@@ -12,6 +12,7 @@
   <exec_depend>sar_coverage</exec_depend>
   <exec_depend>sar_arbiter</exec_depend>
   <exec_depend>sar_sim</exec_depend>
+  <exec_depend>sar_network</exec_depend>
   <exec_depend>sar_search</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>

@@ -59,11 +59,10 @@ from sar_network.bearer import DOWN, BearerModel, effective_sinr_db
 from sar_network.config import PREFIX, GroundLinkConfig
 from sar_network.sim_clock import SimClock
 from sar_network.store_forward import LinkDirection
+from sar_network.telemetry import TOPIC as TELEMETRY
 from sar_network.telemetry import TelemetrySchedule, encode_frame
 from sar_ros import topics
 
-TELEMETRY = "telemetry"
-"""Topic of the stand-in video/telemetry stream at the ground (std_msgs/UInt8MultiArray)."""
 # UAV to ground: topic -> (message type, reliable). Status is handled apart (one publisher per node).
 TO_GROUND: dict[str, tuple[type, bool]] = {
     topics.POSE: (PoseStamped, False),

@@ -12,6 +12,8 @@ import struct
 
 from sar_core.errors import ConfigError
 
+TOPIC = "telemetry"
+"""Topic of the stream at the ground (std_msgs/UInt8MultiArray, best effort)."""
 HEADER = struct.Struct("<Qq")
 NS_PER_S = 1_000_000_000
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import shutil
 import sys
 import time
@@ -45,6 +46,7 @@ from sar_tools.mission import (
     new_context,
 )
 from sar_tools.mission_client import MissionError, NodeCrashed
+from sar_tools.mission_ground import check_ground_domain, fill_missing_snr, ground_line
 from sar_tools.mission_mavlink import mavlink_spec, vehicle_line, vehicle_report
 from sar_tools.mission_record import FlightRecorder
 from sar_tools.mission_report import (
@@ -125,6 +127,11 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--foxglove-host", default=LOOPBACK, metavar="ADDRESS",
                         help=f"address the Foxglove live view listens on (default {LOOPBACK}, this "
                              "machine only; 0.0.0.0 exposes the flight to the network)")
+    parser.add_argument("--ground-domain", type=int, metavar="N",
+                        help="run this command's side (goal, statuses, the flown path: the operator) in ROS "
+                             "domain N, reaching the UAV's nodes only through sar_network's ground_link, "
+                             "which carries them with the outages, loss and delay of the simulated link; "
+                             "the report's 'ground' key says what the ground received (docs/ground-link.md)")
     parser.set_defaults(func=run)
     return parser
 
@@ -154,6 +161,10 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("--max-restarts", args.max_restarts, "a whole number in [0, 1000]")
     if not 0.0 <= args.respawn_delay_s <= 3600.0:
         raise ConfigError("--respawn-delay-s", args.respawn_delay_s, "a number of seconds in [0, 3600]")
+    if args.ground_domain is not None:
+        check_ground_domain(args.ground_domain, int(os.environ.get("ROS_DOMAIN_ID") or 0), {
+            "--record": bool(args.record), "--foxglove": args.foxglove is not None,
+            "--mavlink": args.mavlink is not None})
     scenario = load_scenario(args.scenario)
     if args.geojson:
         # Before any node starts. Imported here: only --geojson needs pyproj (half a second to load).
@@ -178,7 +189,8 @@ def run(args: argparse.Namespace) -> int:
     if args.mode is not None:
         parameters[ARBITER_NODE] = {"arbiter.mode": args.mode}
     restart = RestartPolicy(args.max_restarts, args.respawn_delay_s)
-    spec = MissionSpec(scenario, goal_m, args.namespace, parameters=parameters, restart=restart)
+    spec = MissionSpec(scenario, goal_m, args.namespace, parameters=parameters, restart=restart,
+                       ground_domain_id=args.ground_domain)
     if args.mavlink is not None:
         spec = mavlink_spec(spec, args.mavlink)
     log_dir = Path(args.log_dir) if args.log_dir else default_log_dir()
@@ -207,12 +219,13 @@ def run(args: argparse.Namespace) -> int:
     except NodeStartError as error:
         raise UserError(str(error)) from error
     outcome, error, startup_s = NO_RESULT, "", 0.0
+    ground: dict[str, Any] | None = None
     statuses: dict[str, dict[str, str]] = {}
     context = None
     try:
         with stop_on_signals():
             try:
-                context = new_context()
+                context = new_context(args.ground_domain)
                 startup_s = fly([mission], context, args.ready_timeout_s, args.timeout_s)
                 outcome = mission.outcome()
             except NodeCrashed as crash:
@@ -223,6 +236,7 @@ def run(args: argparse.Namespace) -> int:
                 outcome, error = INTERRUPTED, f"stopped by {stop}"
             finally:
                 statuses = {n: mission.status(n) for n in (ARBITER_NODE, STRATEGIC_NODE, spec.vehicle_node)}
+                ground = mission.ground_report()
                 flight_end = mission.ended_at or time.monotonic()
                 mission.stop()
                 recording = recorder.stop() if recorder is not None else None
@@ -237,9 +251,13 @@ def run(args: argparse.Namespace) -> int:
         outcome, error = INTERRUPTED, "stopped twice"
 
     radio_map = compute_radio_map(world, scenario.section(RadioConfig, "radio."))
+    steps = flown_steps(mission.trace, statuses.get(ARBITER_NODE, {}))
+    if ground is not None:
+        # The link samples of an outage never reached the ground; the arbiter's final status did.
+        steps = fill_missing_snr(steps, statuses.get(ARBITER_NODE, {}))
     report = build_report(
         scenario=scenario.name, namespace=args.namespace, world=world, radio_map=radio_map,
-        goal_m=goal_m, goal_cell=goal_cell, steps=flown_steps(mission.trace, statuses.get(ARBITER_NODE, {})),
+        goal_m=goal_m, goal_cell=goal_cell, steps=steps,
         arbiter=statuses.get(ARBITER_NODE, {}),
         strategic=statuses.get(STRATEGIC_NODE, {}), sim=statuses.get(spec.vehicle_node, {}),
         outcome=outcome, error=error, times=_times(mission, startup_s, started),
@@ -248,7 +266,10 @@ def run(args: argparse.Namespace) -> int:
                                 mission.goal_resent_at),
     )
     report["vehicle"] = vehicle_report(args.mavlink, statuses.get(spec.vehicle_node, {}))
+    report["ground"] = ground
     print("\n".join([*summary_lines(report), vehicle_line(report["vehicle"])]))
+    if ground is not None:
+        print(ground_line(ground))
     if recording is not None:
         report["recording"] = recording.as_json()
         print(f"  recording      {recording.message}", file=sys.stdout if recording.complete else sys.stderr)

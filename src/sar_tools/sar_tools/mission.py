@@ -49,6 +49,7 @@ from sar_tools.mission_client import (
     MissionError,
     spin_until,
 )
+from sar_tools.mission_ground import GROUND_LINK_NODE, GROUND_LINK_PACKAGE, GroundObserver
 from sar_tools.mission_runner import (
     MISSION_NODES,
     NodeGroup,
@@ -97,6 +98,9 @@ class MissionSpec:
     # recorder beside it (the goal is sent once on a volatile topic, so a recorder that
     # subscribed later would miss it and its bag could not be replayed).
     goal_subscribers: int = GOAL_SUBSCRIBERS
+    # The operator's ROS domain (sar_tools.mission_ground): None = the runner talks to the nodes in
+    # their own domain; else ground_link is started with them and the runner's context is there.
+    ground_domain_id: int | None = None
 
     @property
     def vehicle_node(self) -> str:
@@ -108,6 +112,11 @@ class MissionSpec:
             overrides = {**self.common, **self.parameters.get(executable, {})}
             args = ros_arguments(self.scenario.path, self.namespace, overrides)
             launches.append(NodeLaunch(package, executable, args))
+        if self.ground_domain_id is not None:
+            overrides = {**self.common, **self.parameters.get(GROUND_LINK_NODE, {}),
+                         "ground_link.ground_domain_id": self.ground_domain_id}
+            args = ros_arguments(self.scenario.path, self.namespace, overrides)
+            launches.append(NodeLaunch(GROUND_LINK_PACKAGE, GROUND_LINK_NODE, args))
         return launches
 
 
@@ -134,6 +143,7 @@ class Mission:
         self.group = NodeGroup.of_launches(spec.launches(), log_dir, stop_timeout_s=stop_timeout_s,
                                            restart=restart)
         self.client: MissionClient | None = None
+        self.ground: GroundObserver | None = None
         self.trace = FlightTrace(Grid(spec.scenario.world.grid_config))
         self.goal_sent_at: float | None = None
         self.ended_at: float | None = None
@@ -152,7 +162,12 @@ class Mission:
     def start(self, context: Context) -> None:
         """Start the node processes, then this mission's client node in ``context``."""
         self.group.start()
-        self.client = MissionClient(self.spec.namespace, [exe for _, exe in self.spec.nodes], context=context,
+        # From the ground only ground_link is in the graph: the nodes' statuses come through it.
+        seen = [exe for _, exe in self.spec.nodes]
+        if self.spec.ground_domain_id is not None:
+            seen = [GROUND_LINK_NODE]
+            self.ground = GroundObserver(self.spec.namespace, context)
+        self.client = MissionClient(self.spec.namespace, seen, context=context,
                                     trace=self.trace, goal_subscribers=self.spec.goal_subscribers)
 
     def lacking(self) -> list[str]:
@@ -188,6 +203,8 @@ class Mission:
     def send_goal(self) -> None:
         assert self.client is not None
         self.trace.start()
+        if self.ground is not None:
+            self.ground.start()
         self._arbiter_restarts_seen = self._arbiter_status_forgotten = self.group.restarts_of(ARBITER_NODE)
         self.client.send_goal(self.spec.goal_m)
         self.goal_sent_at = time.monotonic()
@@ -241,14 +258,25 @@ class Mission:
         if self.ended_at is None and self.outcome():
             self.ended_at = time.monotonic()
             self.trace.stop()
+            if self.ground is not None:
+                self.ground.stop()
         return self.ended_at is not None
 
     def status(self, node: str) -> dict[str, str]:
         return dict(self.client.statuses.get(node, {})) if self.client is not None else {}
 
+    def ground_report(self) -> dict[str, Any] | None:
+        """The report's ``ground`` figures (None without a ground domain); call before ``stop``."""
+        if self.ground is None:
+            return None
+        return self.ground.report(self.status(GROUND_LINK_NODE))
+
     def stop(self) -> dict[str, int]:
         """Destroy the client node and stop every process (idempotent)."""
         self.trace.stop()
+        if self.ground is not None:
+            self.ground.destroy_node()
+            self.ground = None
         if self.client is not None:
             self.client.destroy_node()
             self.client = None
@@ -267,6 +295,8 @@ def fly(
         for mission in missions:
             assert mission.client is not None
             executor.add_node(mission.client)
+            if mission.ground is not None:
+                executor.add_node(mission.ground)
         try:
             startup_s = spin_until(
                 executor, lambda: all(m.ready() for m in missions), ready_timeout_s, "waiting for the nodes",
@@ -290,10 +320,10 @@ def fly(
     return startup_s
 
 
-def new_context() -> Context:
+def new_context(domain_id: int | None = None) -> Context:
     """An rclpy context without rclpy's signal handlers: the runner installs its own."""
     context = Context()
-    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(context=context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
     return context
 
 

@@ -1,0 +1,141 @@
+"""``sar-uav mission --ground-domain N``: the operator's side of a mission, in a ROS domain of its own.
+
+With a ground domain the runner's context lives in domain N; the UAV's nodes stay in the run's
+own (``ROS_DOMAIN_ID``), and the one way between them is ``sar_network``'s ``ground_link`` node,
+which the mission starts beside them. The client (goal, statuses, the flown path) then sees what
+the ground really received. ``GroundObserver``, in the same context, adds what the operator got
+of the stand-in telemetry stream and how old the poses were when they arrived
+(``sar_network.reception``), in sim time from the ``/clock`` that ground_link hands over.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from geometry_msgs.msg import PoseStamped
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sar_core.errors import ConfigError
+from sar_network.config import MAX_DOMAIN_ID
+from sar_network.reception import GroundReception
+from sar_network.sim_clock import SimClock
+from sar_network.telemetry import TOPIC as TELEMETRY
+from sar_network.telemetry import decode_frame
+from sar_ros.encoding import stamp_to_ns
+from sar_ros.qos import CLOCK_QOS
+from std_msgs.msg import UInt8MultiArray
+
+from sar_ros import topics
+from sar_tools.flight_trace import TraceStep
+
+GROUND_LINK_PACKAGE, GROUND_LINK_NODE = "sar_network", "ground_link"
+NS_PER_MS = 1_000_000
+# Best effort like the streams, with room for a second of them at speed factor 20: the sensor-data
+# depth (5) lost samples whenever this process lagged, which is not the link's doing.
+STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.BEST_EFFORT,
+                        durability=DurabilityPolicy.VOLATILE)
+
+
+def check_ground_domain(domain_id: int, uav_domain_id: int, exclusive: Mapping[str, bool]) -> None:
+    """Refuse a ``--ground-domain`` outside [0, 232], equal to the UAV's, or with an option that
+    needs the runner in the UAV's domain (``exclusive``: option name -> given)."""
+    if not 0 <= domain_id <= MAX_DOMAIN_ID:
+        raise ConfigError("--ground-domain", domain_id, f"a ROS domain id in [0, {MAX_DOMAIN_ID}]")
+    if domain_id == uav_domain_id:
+        raise ConfigError("--ground-domain", domain_id,
+                          f"a domain other than the UAV nodes' own (ROS_DOMAIN_ID {uav_domain_id})")
+    given = [name for name, on in exclusive.items() if on]
+    if given:
+        raise ConfigError("--ground-domain", domain_id, f"no {', '.join(given)} with it (not supported yet)")
+
+
+class GroundObserver(Node):
+    """The telemetry and pose ages the ground station receives, in the ground domain."""
+
+    def __init__(self, namespace: str, context: Context) -> None:
+        super().__init__("ground_observer", namespace=namespace or None, context=context)
+        self.clock = SimClock()
+        self.reception = GroundReception()
+        self.create_subscription(ClockMsg, topics.CLOCK, self._on_clock, CLOCK_QOS, raw=True)
+        self.create_subscription(UInt8MultiArray, TELEMETRY, self._on_telemetry, STREAM_QOS, raw=True)
+        self.create_subscription(PoseStamped, topics.POSE, self._on_pose, STREAM_QOS, raw=True)
+
+    def _sim_now_ns(self, info: Mapping[str, int]) -> int | None:
+        # When DDS received it, not when this callback ran: the runner spins every 20 ms.
+        return self.clock.now_ns(info.get("received_timestamp") or time.time_ns())
+
+    def _on_clock(self, data: bytes, info: dict[str, int]) -> None:
+        msg = deserialize_message(data, ClockMsg)
+        self.clock.on_clock(stamp_to_ns(msg.clock), info.get("received_timestamp") or time.time_ns())
+
+    def _on_telemetry(self, data: bytes) -> None:
+        try:
+            seq, stamp_ns = decode_frame(bytes(deserialize_message(data, UInt8MultiArray).data))
+        except ConfigError:
+            return
+        self.reception.on_frame(seq, stamp_ns)
+
+    def _on_pose(self, data: bytes, info: dict[str, int]) -> None:
+        now = self._sim_now_ns(info)
+        if now is not None:
+            stamp = deserialize_message(data, PoseStamped).header.stamp
+            self.reception.on_pose_age((now - stamp_to_ns(stamp)) / NS_PER_MS)
+
+    def start(self) -> None:
+        """The goal was sent: count from now on (sim time)."""
+        now = self.clock.now_ns(time.time_ns())
+        self.reception.start(0 if now is None else now)
+
+    def stop(self) -> None:
+        now = self.clock.now_ns(time.time_ns())
+        if now is not None:
+            self.reception.stop(now)
+
+    def report(self, link_status: Mapping[str, str]) -> dict[str, Any]:
+        """The ``ground`` key of the mission report; ``link_status`` is ground_link's last status."""
+        self.stop()
+        period_ns = int(link_status.get("telemetry_period_ns", "0") or 0)
+        summary = self.reception.summary(period_ns)
+        summary["link_outages"] = int(link_status.get("outages", "0") or 0)
+        summary["link_up_time_s"] = float(link_status.get("up_time_s", "nan"))
+        summary["link_down_time_s"] = float(link_status.get("down_time_s", "nan"))
+        return summary
+
+
+def fill_missing_snr(steps: Sequence[TraceStep], arbiter: Mapping[str, Any]) -> list[TraceStep]:
+    """Steps whose link sample the ground never got (dropped in an outage) take the SNR from the
+    arbiter's final status (``flown_cells``, ``step_snr_db``: reliable, so stored and forwarded),
+    where that status has the same cell at the same index."""
+    try:
+        cells = json.loads(arbiter.get("flown_cells", "[]"))
+        snr = json.loads(arbiter.get("step_snr_db", "[]"))
+    except ValueError:
+        return list(steps)
+    filled = []
+    for i, step in enumerate(steps):
+        if (math.isnan(step.snr_db) and i < len(cells) and i < len(snr) and snr[i] is not None
+                and tuple(cells[i]) == tuple(step.cell)):
+            step = TraceStep(step.stamp_ns, step.cell, step.source, float(snr[i]))
+        filled.append(step)
+    return filled
+
+
+def ground_line(ground: Mapping[str, Any] | None) -> str:
+    """The summary line of the ``ground`` report key (empty without a ground domain)."""
+    if ground is None:
+        return ""
+
+    def shown(value: Any, unit: str) -> str:
+        return "?" if value is None else f"{value:g} {unit}"
+
+    return (f"  ground         telemetry {shown(ground['telemetry_delivered_pct'], '%')} delivered, "
+            f"longest gap {shown(ground['longest_gap_s'], 's')}, pose age p50 "
+            f"{shown(ground['pose_age_ms_p50'], 'ms')} / p99 {shown(ground['pose_age_ms_p99'], 'ms')}; "
+            f"{ground['link_outages']} link outages")
