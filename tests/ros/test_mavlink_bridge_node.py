@@ -233,7 +233,12 @@ def test_packet_loss_and_garbage_do_not_stop_the_flight_a_lost_heartbeat_does(br
     assert "stopped sending setpoints and commands" in bridge_run.node.output()
 
 
-def test_a_bad_connection_string_is_refused_at_start(launch: Any) -> None:
-    node = launch("sar_sim", "mavlink_bridge", scenario=SCENARIO, parameters={"mavlink.connection": "bogus"})
+@pytest.mark.parametrize(("parameters", "error"), [
+    ({"mavlink.connection": "bogus"}, "mavlink.connection: got 'bogus'; accepted: udpin:HOST:PORT"),
+    # SCENARIO has no geographic origin: there is no way to turn latitudes into map positions.
+    ({"mavlink.frame": "global"}, "mavlink.frame: got 'global'; accepted: auto or local_ned in a world"),
+])
+def test_a_bad_value_is_refused_at_start(launch: Any, parameters: dict[str, str], error: str) -> None:
+    node = launch("sar_sim", "mavlink_bridge", scenario=SCENARIO, parameters=parameters)
     assert node.wait_exit(START_TIMEOUT_S) == 2
-    assert "mavlink.connection: got 'bogus'; accepted: udpin:HOST:PORT" in node.output()
+    assert error in node.output()

@@ -82,11 +82,11 @@ class MavlinkBridgeNode(Node):
         )
         config = self.params.get(MavlinkConfig)
         world_config = self.params.get(WorldConfig)
+        frame = resolve_frame(config.frame, world_config.origin is not None)  # before the world is built
+        geo_origin = world_config.origin if frame is FrameChoice.GLOBAL else None
         world = build_world(world_config)
         self.grid = world.grid
         geometry = mission_geometry(world, config)
-        frame = resolve_frame(config.frame, world_config.origin is not None)
-        geo_origin = world_config.origin if frame is FrameChoice.GLOBAL else None
         self.radio_map: RadioMap | None = None
         if config.link_source in ("auto", "radio_model"):
             self.radio_map = compute_radio_map(world, self.params.get(RadioConfig))
