@@ -12,16 +12,26 @@ from __future__ import annotations
 
 import math
 import re
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+import yaml
 from pyproj import Geod
 from sar_core.errors import ConfigError
 from sar_core.geo import GeoOrigin, to_geographic
-from sar_sim.autopilot_emulator import EmulatedAutopilot, EmulatorConfig
+from sar_core.scenario import load_scenario
+from sar_core.world import build_world
+from sar_sim.autopilot_emulator import EmulatedAutopilot, EmulatorConfig, build_parser, config_from_args
 from sar_sim.frames import GlobalPosition, enu_to_global, global_to_enu
-from sar_sim.mavlink_bridge import HomeReference, MissionGeometry, expected_home, home_reference
+from sar_sim.mavlink_bridge import (
+    HomeReference,
+    MissionGeometry,
+    expected_home,
+    home_reference,
+    mission_geometry,
+)
 from sar_sim.mavlink_config import FrameChoice, MavlinkConfig, resolve_frame
 from sar_sim.mavlink_messages import (
     HomePosition,
@@ -265,3 +275,27 @@ def test_global_frame_needs_the_worlds_origin() -> None:
         resolve_frame("global", False)
     with pytest.raises(ConfigError, match="mavlink.frame: got 'gps'; accepted: one of"):
         MavlinkConfig(frame="gps")
+
+
+# --- the emulator placed at a scenario's take-off point -------------------------------------------------
+
+
+def test_emulator_scenario_option_puts_home_where_the_bridge_expects_it(tmp_path: Path) -> None:
+    world = {"size_x_m": 100.0, "size_y_m": 100.0, "max_altitude_m": 50.0, "bs_xy_m": [80.0, 80.0],
+             "takeoff_xy_m": [20.0, 30.0]}
+    plain = tmp_path / "plain.yaml"
+    plain.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"world": world}}}))
+    geo = tmp_path / "geo.yaml"
+    geo.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"world": {
+        **world, "origin_lat_deg": 36.5, "origin_lon_deg": -84.3, "origin_alt_m": 300.0}}}}))
+    config = config_from_args(build_parser().parse_args(["--scenario", str(geo)]))
+    scenario = load_scenario(geo)
+    assert scenario.world.origin is not None
+    geometry = mission_geometry(build_world(scenario.world), MavlinkConfig())
+    home = expected_home(scenario.world.origin, geometry)
+    assert (config.home_lat_deg, config.home_lon_deg, config.home_alt_amsl_m) == (
+        home.lat_deg, home.lon_deg, home.alt_amsl_m)
+    lon, lat = to_geographic(scenario.world.origin, 25.0, 35.0)  # the take-off cell's centre
+    assert (home.lat_deg, home.lon_deg) == pytest.approx((float(lat), float(lon)), abs=1e-12)
+    with pytest.raises(ConfigError, match="--scenario: got .*plain.yaml'; accepted: a scenario whose world"):
+        config_from_args(build_parser().parse_args(["--scenario", str(plain)]))

@@ -164,6 +164,11 @@ class EmulatorConfig:
         8.545594, "Longitude of the local origin", "deg", min_value=-180.0, max_value=180.0
     )
     home_alt_amsl_m: float = spec(488.0, "Altitude of the local origin above mean sea level", "m")
+    scenario: str = spec(
+        "",
+        "Scenario (name or file) of a geo-referenced world: home_lat_deg/lon_deg/alt_amsl_m are set to "
+        "its take-off point, where mavlink_bridge expects the vehicle; empty = the home_* values",
+    )
     gps: bool = spec(
         True,
         "Has a GPS fix and a home (the local origin): sends GLOBAL_POSITION_INT and HOME_POSITION, "
@@ -836,7 +841,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 def config_from_args(args: argparse.Namespace) -> EmulatorConfig:
     flat = {PREFIX + f.name: getattr(args, f.name) for f in field_specs(EmulatorConfig)}
-    return from_flat(EmulatorConfig, flat, PREFIX)
+    config = from_flat(EmulatorConfig, flat, PREFIX)
+    if not config.scenario:
+        return config
+    # Imported here: the world and its DEM are only needed for this option.
+    from sar_sim.mavlink_bridge import expected_home_of_scenario
+
+    home = expected_home_of_scenario(config.scenario)
+    return dataclasses.replace(
+        config, home_lat_deg=home.lat_deg, home_lon_deg=home.lon_deg, home_alt_amsl_m=home.alt_amsl_m
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -850,7 +864,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ConfigError, OSError) as error:
         log.error("%s", error)
         return 2
-    log.info("%s emulator on %s (system %d)", config.autopilot, config.connection, config.system_id)
+    log.info(
+        "%s emulator on %s (system %d), home at %.7f, %.7f, %.2f m AMSL", config.autopilot, config.connection,
+        config.system_id, config.home_lat_deg, config.home_lon_deg, config.home_alt_amsl_m,
+    )
     server.start()
     started_s = time.monotonic()
     reported = 0

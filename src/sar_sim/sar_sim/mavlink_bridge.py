@@ -26,6 +26,8 @@ import numpy.typing as npt
 from pymavlink import mavutil
 from sar_core.errors import ConfigError
 from sar_core.geo import GeoOrigin, altitude_amsl_m, to_geographic
+from sar_core.scenario import load_scenario
+from sar_core.world import build_world
 
 from sar_sim.frames import GlobalPosition, enu_to_global, enu_to_ned, global_to_enu, ned_to_enu
 from sar_sim.mavlink_config import FrameChoice, MavlinkConfig, load_signing_key
@@ -85,6 +87,22 @@ def expected_home(origin: GeoOrigin, geometry: MissionGeometry) -> HomePosition:
     x, y, z = geometry.origin_enu_m
     lon, lat = to_geographic(origin, x, y)
     return HomePosition(float(lat), float(lon), float(altitude_amsl_m(origin, z)))
+
+
+def expected_home_of_scenario(name_or_path: str) -> HomePosition:
+    """The home the bridge expects for a scenario (its world's take-off point, with the
+    scenario's ``mavlink.*`` values): where ``autopilot_emulator --scenario`` puts its vehicle.
+
+    Raises ConfigError for a world without a geographic origin.
+    """
+    scenario = load_scenario(name_or_path)
+    origin = scenario.world.origin
+    if origin is None:
+        raise ConfigError(
+            "--scenario", name_or_path, "a scenario whose world has world.origin_lat_deg/lon_deg/alt_m"
+        )
+    geometry = mission_geometry(build_world(scenario.world), scenario.section(MavlinkConfig, "mavlink."))
+    return expected_home(origin, geometry)
 
 
 @dataclass(frozen=True)
