@@ -10,6 +10,7 @@ from sar_core.reachability import sample_destinations
 from sar_core.reference_paths import path_length_m, shortest_path
 from sar_core.rollout import FlightOutcome
 from sar_core.world import WorldConfig, build_world
+from sar_coverage.coverage_agent import CoverageAgent, CoverageConfig
 from sar_planner.strategic_agent import StrategicAgent, StrategicConfig
 
 SMALL = {"size_x_m": 300.0, "size_y_m": 300.0, "max_altitude_m": 50.0, "bs_xy_m": [150.0, 150.0],
@@ -58,3 +59,24 @@ def test_a_corridor_cut_off_by_obstacles_falls_back_to_the_whole_region() -> Non
     record = agent.fly((11, 0, 0))
     assert record.outcome is FlightOutcome.ARRIVED
     assert agent.train((11, 0, 0)).rows is None
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_coverage_corridor_goal_table_is_the_exact_optimum_inside_the_corridor(seed: int) -> None:
+    occupied = np.zeros((7, 6, 3), dtype=bool)
+    occupied[3, :5, :2] = True                  # a wall: over it (z = 2) or round it (y = 5)
+    snr = np.random.default_rng(seed).normal(0.0, 6.0, size=occupied.shape)
+    small = {"goal_episodes": 200, "goal_max_steps": 60, "outage_penalty_reference_steps": 0.0,
+             "outage_penalty": -1.5}
+    agent = CoverageAgent(occupied, (0, 0, 0), snr, 0.0, CoverageConfig(goal_corridor_margin_m=20.0, **small))
+    training = agent.set_goal((6, 0, 0))
+    assert training is not None and training.pending == 0
+    inside = corridor_mask(occupied.shape, (0, 0, 0), (6, 0, 0), 2.0)
+    walled = CoverageAgent(occupied | ~inside, (0, 0, 0), np.where(inside, snr, 0.0), 0.0,
+                           CoverageConfig(**small))
+    walled.set_goal((6, 0, 0))
+    free = (inside & ~occupied).ravel()
+    free[agent.grid.flat_index((6, 0, 0))] = False
+    values = agent.q_table.max(axis=1)
+    assert np.allclose(values[free], walled.q_table.max(axis=1)[free], atol=1e-4)
+    assert (agent.q_table[~inside.ravel()] < values[free].min() * 10).all()   # leaving costs more

@@ -78,6 +78,7 @@ from typing import Any, ClassVar
 import numpy as np
 import numpy.typing as npt
 from sar_core.actions import check_connectivity
+from sar_core.corridor import corridor_mask
 from sar_core.errors import ConfigError
 from sar_core.grid import Cell, Grid, GridConfig
 from sar_core.params import spec, to_flat
@@ -204,6 +205,12 @@ class CoverageConfig(QLearningConfig):
         0.25, "Goal table: share of the episodes that start at the flight's start cell (the rest start "
         "in random cells connected to the goal)", "", min_value=0.0, max_value=1.0,
     )
+    goal_corridor_margin_m: float = spec(
+        0.0, "Goal table: trained in the corridor of the cells within this horizontal distance of the "
+        "line from the flight's start cell to the goal; leaving it ends an episode at a cost above any "
+        "path inside; 0: the whole region. Large regions only (docs/learning.md 'Scale')", "m",
+        min_value=0.0, max_value=1e6,
+    )
     band_table_at_start: bool = spec(
         True, "Node: train (or load) the band table at start; false (only with goal_conditioned true, "
         "where proposals come from goal tables only) skips it: the node is idle at once",
@@ -293,6 +300,10 @@ class _Mdp:
     gamma: float
     goal: int
     outage_reward: float                # added on entering an outage cell
+    # The goal table's corridor, bool [S] (None: every state). Every move from a state outside
+    # it is terminal and pays ``exit_reward``, so values never leak in from outside.
+    inside: npt.NDArray[np.bool_] | None = None
+    exit_reward: float = 0.0
 
 
 class CoverageAgent:
@@ -395,15 +406,30 @@ class CoverageAgent:
         outage = np.where(covered[target], 0.0, outage_reward)
         return cfg.step_penalty + outage + np.where(target == goal, cfg.destination_reward, 0.0)
 
-    def _mdp_of(self, covered: npt.NDArray[np.bool_], goal: int, outage_reward: float) -> _Mdp:
-        """The band table's MDP (``goal`` -1) or the goal table's of flat state ``goal``."""
+    def _mdp_of(
+        self, covered: npt.NDArray[np.bool_], goal: int, outage_reward: float,
+        inside: npt.NDArray[np.bool_] | None = None,
+    ) -> _Mdp:
+        """The band table's MDP (``goal`` -1) or the goal table's of flat state ``goal``, in the
+        corridor ``inside`` (bool [S]; None: the whole region)."""
         cfg = self.config
         blocked = cfg.blocked_penalty if goal < 0 else cfg.step_penalty + cfg.blocked_penalty
-        entering = self._entry_reward(self.next_state, covered, goal, outage_reward)
-        reward = np.ascontiguousarray(np.where(self.blocked, blocked, entering), dtype=np.float32)
-        terminal = np.ascontiguousarray((self.next_state == goal) & ~self.blocked)
         gamma = cfg.gamma if goal < 0 else cfg.goal_gamma
-        return _Mdp(reward, terminal, float(gamma), goal, float(outage_reward))
+        if inside is None:
+            entering = self._entry_reward(self.next_state, covered, goal, outage_reward)
+            reward = np.ascontiguousarray(np.where(self.blocked, blocked, entering), dtype=np.float32)
+            terminal = np.ascontiguousarray((self.next_state == goal) & ~self.blocked)
+            return _Mdp(reward, terminal, float(gamma), goal, float(outage_reward))
+        rows = np.flatnonzero(inside)
+        # Dearer than any path inside: a simple path enters each corridor cell at most once.
+        exit_reward = (cfg.step_penalty + min(outage_reward, 0.0) + blocked) * (rows.size + 1)
+        reward = np.full(self.next_state.shape, exit_reward, dtype=np.float32)
+        terminal = np.ones(self.next_state.shape, dtype=np.bool_)
+        next_state, moved = self.next_state[rows], ~self.blocked[rows]
+        entering = self._entry_reward(next_state, covered, goal, outage_reward)
+        reward[rows] = np.where(moved, entering, blocked)
+        terminal[rows] = (next_state == goal) & moved
+        return _Mdp(reward, terminal, float(gamma), goal, float(outage_reward), inside, float(exit_reward))
 
     def _band_mdp(self, covered: npt.NDArray[np.bool_]) -> _Mdp:
         return self._mdp_of(covered, -1, self.config.outage_penalty)
@@ -521,6 +547,9 @@ class CoverageAgent:
         start = self.grid.flat_index(start_cell_)
         if not component[start]:
             raise ConfigError("start", start_cell_, f"a free cell connected to the goal {goal_cell_}")
+        inside = self._corridor(start_cell_, goal_cell_, start)
+        if inside is not None:
+            component = inside
         if not self.config.goal_conditioned:
             return None
         cfg = self.config
@@ -531,7 +560,7 @@ class CoverageAgent:
         with self._train_lock:
             with self._lock:
                 covered = self._covered.copy()
-            mdp = self._mdp_of(covered, goal, self.goal_outage_penalty(goal_cell_, start_cell_))
+            mdp = self._mdp_of(covered, goal, self.goal_outage_penalty(goal_cell_, start_cell_), inside)
             t0 = time.perf_counter()
             q = self._heuristic_q(goal_cell_, mdp)
             learning = cfg.goal_learning()
@@ -557,6 +586,16 @@ class CoverageAgent:
             goal_cell=goal_cell_, pending=int(queued.sum()),
         )
 
+    def _corridor(self, start_cell: Cell, goal_cell: Cell, start: int) -> npt.NDArray[np.bool_] | None:
+        """The goal's free component within ``goal_corridor_margin_m`` of the line from the start
+        (bool [S]); None with no margin or when the corridor cuts the start off the goal."""
+        margin_m = self.config.goal_corridor_margin_m
+        if margin_m == 0.0:
+            return None
+        outside = ~corridor_mask(self.shape, start_cell, goal_cell, margin_m / self.grid.cell_size_m)
+        inside = free_component(self.occupied | outside, goal_cell, self.config.connectivity).ravel()
+        return inside if inside[start] else None
+
     def _heuristic_q(self, goal_cell: Cell, mdp: _Mdp) -> npt.NDArray[np.float32]:
         """The goal table's initial values, float32 [S, A], for the goal's ``mdp``.
 
@@ -564,7 +603,8 @@ class CoverageAgent:
         of a shortest path in an empty region without outage: ``h - 1`` step penalties and the
         arrival after ``h`` obstacle-free moves. Obstacles and outage only make paths dearer,
         so with ``goal_gamma`` 1 and ``destination_reward`` >= 0 this is an upper bound, which
-        Q-learning and the sweeps lower where needed (as the strategic agent's heuristic).
+        Q-learning and the sweeps lower where needed (as the strategic agent's heuristic). In a
+        corridor only its rows are computed; every other row holds the exit reward (its value).
         """
         goal = self.grid.flat_index(goal_cell)
         cfg = self.config
@@ -576,8 +616,14 @@ class CoverageAgent:
         steps = before if g == 1.0 else (1.0 - g**before) / (1.0 - g)
         value = cfg.step_penalty * steps + g**before * (cfg.step_penalty + cfg.destination_reward)
         value[goal] = 0.0
-        q = mdp.reward + np.where(mdp.terminal, 0.0, g * value[self.next_state])
-        return np.ascontiguousarray(q, dtype=np.float32)
+        if mdp.inside is None:
+            q = mdp.reward + np.where(mdp.terminal, 0.0, g * value[self.next_state])
+            return np.ascontiguousarray(q, dtype=np.float32)
+        value[~mdp.inside] = mdp.exit_reward
+        rows = np.flatnonzero(mdp.inside)
+        table = mdp.reward.copy()
+        table[rows] += np.where(mdp.terminal[rows], 0.0, g * value[self.next_state[rows]]).astype(np.float32)
+        return table
 
     def _polish(self, q: npt.NDArray[np.float32], mdp: _Mdp, queued: npt.NDArray[np.bool_],
                 max_backups: int) -> int:
@@ -692,9 +738,10 @@ class CoverageAgent:
             [self._pred_pair[self._pred_ptr[t]:self._pred_ptr[t + 1]] for t in flipped]
         )
         s, a = np.divmod(pairs, self.next_state.shape[1])
-        moving = ~self.blocked[s, a]
-        s, a = s[moving], a[moving]
         mdp = self._mdp
+        # Outside a goal table's corridor every move keeps its exit reward.
+        moving = ~self.blocked[s, a] & (True if mdp.inside is None else mdp.inside[s])
+        s, a = s[moving], a[moving]
         target = self.next_state[s, a]
         mdp.reward[s, a] = self._entry_reward(target, self._covered, mdp.goal, mdp.outage_reward)
         self._queued[s] = True
