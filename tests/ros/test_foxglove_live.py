@@ -59,11 +59,16 @@ async def watch(port: int, process: subprocess.Popen[str]) -> tuple[Channels, li
     factory = DecoderFactory()
     async with ws:
         assert ws.subprotocol == "foxglove.sdk.v1"
-        while process.poll() is None:
+        # Read until the server closes the connection, or until nothing more comes once the
+        # mission has ended: frames sent just before the end may still wait in the socket (on a
+        # loaded machine the client lags), and stopping at the exit would lose them.
+        while True:
             try:
                 frame = await asyncio.wait_for(ws.recv(), 0.5)
             except TimeoutError:
-                continue
+                if process.poll() is None:
+                    continue
+                break
             except websockets.ConnectionClosed:
                 break
             if isinstance(frame, str):
