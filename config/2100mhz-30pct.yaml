@@ -20,6 +20,8 @@
       takeoff_xy_m: [50.0, 50.0]   # take-off point (x east, y north), m; its column stays free
       bs_xy_m: [500.0, 500.0]      # base-station site (x, y), m; its column stays free
       bs_antenna_height_m: 60.0    # base-station antenna height above the ground, m (paper: 60 m)
+      min_agl_m: 0.0               # flight band above the local ground, m: the paper's flat 0-100 m
+      max_agl_m: 100.0             # (ceiling max_altitude_m), so every free cell stays flyable
     radio:
       f_mhz: 2100.0           # carrier frequency of the scenario's band, MHz
       model: tr36777-uma-av   # TR 36.777 UMa-AV, LoS/NLoS from the geometric ray; paper mode: cost231-hata-clamped
@@ -30,3 +32,12 @@
       bs_downtilt_deg: 6.0    # electrical downtilt of the three TR 38.901 sector elements
       shadowing: true         # correlated log-normal shadowing with the model's sigma
       seed: 0                 # seed of the shadowing field
+    sim:
+      max_climb_mps: 15.0     # the paper's vehicle: 15 m/s in every direction (Table I), so no move
+      max_descent_mps: 15.0   # is slowed and the move costs are the move lengths (docs/world.md)
+# The simulator alone (the agents declare no sim.link_loss_*): the paper's flights count the
+# link-loss failsafe (status, report, bench paper) but do not fly it, so they stay as they were.
+/**/uav_sim:
+  ros__parameters:
+    sim:
+      link_loss_action: none  # rtl (the default) | hold | none; docs/radio.md, the failsafe

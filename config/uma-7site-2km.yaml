@@ -19,6 +19,8 @@
       takeoff_xy_m: [50.0, 50.0]   # take-off point (x east, y north), m; its column stays free
       bs_xy_m: [1000.0, 1000.0]    # the central site S0 (its column stays free)
       bs_antenna_height_m: 25.0    # UMa antenna height (TR 36.777 / TR 38.901 UMa: 25 m)
+      min_agl_m: 0.0               # flight band above the local ground, m: the whole 0-200 m volume
+      max_agl_m: 200.0             # (flat ground: the ceiling max_altitude_m is the band's top)
     radio:
       sites_file: sites/uma-7site-2km.csv  # 7 sites x 3 sectors, 46 dBm, 2100 MHz, 12 deg tilt
       f_mhz: 2100.0           # the network's carrier (the single-site map of nodes without the network)
@@ -32,3 +34,6 @@
       snr_threshold_db: 10.0  # the paper's SNR threshold (single-site map)
       shadowing: true         # correlated log-normal shadowing, per site (inter-site correlation 0.5)
       seed: 0                 # seed of the shadowing fields
+    sim:
+      max_climb_mps: 15.0     # the paper's vehicle: 15 m/s in every direction (Table I), so no move
+      max_descent_mps: 15.0   # is slowed and the move costs are the move lengths (docs/world.md)

@@ -21,6 +21,8 @@
       takeoff_xy_m: [50.0, 50.0]   # take-off point (x east, y north), m; its column stays free
       bs_xy_m: [2500.0, 2500.0]    # base-station site (x, y), m: the centre, as in the paper's region
       bs_antenna_height_m: 60.0    # base-station antenna height above the ground, m (paper: 60 m)
+      min_agl_m: 0.0               # flight band above the local ground, m: the paper's flat 0-100 m
+      max_agl_m: 100.0             # (ceiling max_altitude_m), so every free cell stays flyable
     radio:
       f_mhz: 2100.0           # carrier frequency of the scenario's band, MHz
       model: tr36777-uma-av   # TR 36.777 UMa-AV, LoS/NLoS from the geometric ray; paper mode: cost231-hata-clamped
@@ -47,3 +49,6 @@
       band_table_at_start: false # goal tables only serve proposals: no band table at start (2.5 M states)
     mission:
       max_steps: 5000          # step cap of one flight, moves
+    sim:
+      max_climb_mps: 15.0     # the paper's vehicle: 15 m/s in every direction (Table I), so no move
+      max_descent_mps: 15.0   # is slowed and the move costs are the move lengths (docs/world.md)

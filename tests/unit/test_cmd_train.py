@@ -24,6 +24,7 @@ TINY = """/**:
       size_x_m: 150.0
       size_y_m: 150.0
       max_altitude_m: 40.0
+      min_agl_m: 0.0
       cell_size_m: 10.0
       obstacle_density: {density}
       takeoff_xy_m: [15.0, 15.0]

@@ -20,6 +20,7 @@ TINY = """/**:
       size_x_m: 200.0
       size_y_m: 200.0
       max_altitude_m: 50.0
+      min_agl_m: 0.0
       cell_size_m: 10.0
       obstacle_density: {density}
       takeoff_xy_m: [15.0, 15.0]

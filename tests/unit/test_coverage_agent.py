@@ -225,7 +225,8 @@ def test_set_table_publishes_and_counts_a_version() -> None:
 
 def test_from_world_and_store_config() -> None:
     world = build_world(WorldConfig(size_x_m=60.0, size_y_m=50.0, max_altitude_m=30.0, cell_size_m=10.0,
-                                    takeoff_xy_m=[5.0, 5.0], bs_xy_m=[30.0, 30.0], obstacle_density=0.1))
+                                    min_agl_m=0.0, takeoff_xy_m=[5.0, 5.0], bs_xy_m=[30.0, 30.0],
+                                    obstacle_density=0.1))
     radio = RadioConfig(f_mhz=1800.0, snr_threshold_db=40.0)
     agent = CoverageAgent.from_world(world, compute_radio_map(world, radio))
     assert agent.shape == world.grid.shape

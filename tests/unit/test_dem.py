@@ -20,7 +20,7 @@ def write(path: Path, text: str) -> Path:
 
 def tiny_config(dem: Path, nx: int = 2, ny: int = 2) -> WorldConfig:
     return WorldConfig(size_x_m=10.0 * nx, size_y_m=10.0 * ny, max_altitude_m=30.0, cell_size_m=10.0,
-                       takeoff_xy_m=[5.0, 5.0], bs_xy_m=[15.0, 15.0], obstacle_density=0.0,
+                       min_agl_m=0.0, takeoff_xy_m=[5.0, 5.0], bs_xy_m=[15.0, 15.0], obstacle_density=0.0,
                        dem_path=str(dem))
 
 

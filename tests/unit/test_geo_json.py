@@ -27,6 +27,7 @@ GEO_SCENARIO = """/**:
       size_x_m: 200.0
       size_y_m: 200.0
       max_altitude_m: 50.0
+      min_agl_m: 0.0
       cell_size_m: 10.0
       obstacle_density: 0.2
       takeoff_xy_m: [15.0, 15.0]
@@ -41,7 +42,8 @@ GEO_SCENARIO = """/**:
 
 def geo_world():  # noqa: ANN201
     return build_world(WorldConfig(size_x_m=60.0, size_y_m=40.0, max_altitude_m=20.0, cell_size_m=10.0,
-                                   takeoff_xy_m=[5.0, 5.0], bs_xy_m=[55.0, 35.0], obstacle_density=0.0,
+                                   min_agl_m=0.0, takeoff_xy_m=[5.0, 5.0], bs_xy_m=[55.0, 35.0],
+                                   obstacle_density=0.0,
                                    terrain_relief_m=0.0, origin_lat_deg=36.5, origin_lon_deg=-84.3,
                                    origin_alt_m=250.0))
 

@@ -150,7 +150,8 @@ def test_a_failing_connection_is_reported_and_ends_the_bridge() -> None:
 
 
 def small_world(**overrides: Any) -> Any:
-    config = dict(size_x_m=100.0, size_y_m=100.0, max_altitude_m=50.0, bs_xy_m=[80.0, 80.0], **overrides)
+    config = dict(size_x_m=100.0, size_y_m=100.0, max_altitude_m=50.0, bs_xy_m=[80.0, 80.0], min_agl_m=0.0,
+                  **overrides)
     return build_world(WorldConfig(**config))
 
 

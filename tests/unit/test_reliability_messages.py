@@ -36,7 +36,7 @@ INF, NAN = math.inf, math.nan
 
 # 10 x 10 x 3 cells; seed 5 at 30 % density has free cells that take-off cannot reach.
 WORLD = WorldConfig(
-    seed=5, size_x_m=100.0, size_y_m=100.0, max_altitude_m=30.0, bs_xy_m=[50.0, 50.0],
+    seed=5, size_x_m=100.0, size_y_m=100.0, max_altitude_m=30.0, bs_xy_m=[50.0, 50.0], min_agl_m=0.0,
     obstacle_density=0.3, obstacle_max_height_m=40.0, terrain_relief_m=5.0, takeoff_xy_m=[5.0, 5.0],
 )
 

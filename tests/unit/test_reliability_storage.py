@@ -211,7 +211,7 @@ def test_a_live_writers_temp_file_is_not_removed(tmp_path: Path) -> None:
 # --- corrupt files, through the strategic node's API ---------------------------------------
 
 SMALL_WORLD = WorldConfig(
-    seed=3, size_x_m=100.0, size_y_m=100.0, max_altitude_m=30.0, bs_xy_m=[50.0, 50.0],
+    seed=3, size_x_m=100.0, size_y_m=100.0, max_altitude_m=30.0, bs_xy_m=[50.0, 50.0], min_agl_m=0.0,
     obstacle_density=0.1, obstacle_max_height_m=40.0, terrain_relief_m=5.0, takeoff_xy_m=[5.0, 5.0],
 )
 SMALL_STRATEGIC = StrategicConfig(episodes=300)

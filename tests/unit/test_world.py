@@ -11,7 +11,7 @@ from sar_core.errors import ConfigError
 from sar_core.params import from_flat
 from sar_core.world import World, WorldConfig, build_world, world_hash
 
-SMALL = dict(size_x_m=200.0, size_y_m=200.0, max_altitude_m=50.0, cell_size_m=10.0,
+SMALL = dict(size_x_m=200.0, size_y_m=200.0, max_altitude_m=50.0, cell_size_m=10.0, min_agl_m=0.0,
              takeoff_xy_m=[15.0, 15.0], bs_xy_m=[100.0, 100.0])
 
 
@@ -110,7 +110,7 @@ def test_fractal_relief_is_max_minus_min_and_zero_is_flat() -> None:
     world = build_world(WorldConfig(terrain_relief_m=35.0))
     assert world.ground_height_m.min() == 0.0
     assert world.ground_height_m.max() == pytest.approx(35.0, abs=1e-9)
-    flat = build_world(WorldConfig(terrain_relief_m=0.0, obstacle_density=0.0))
+    flat = build_world(WorldConfig(terrain_relief_m=0.0, obstacle_density=0.0, min_agl_m=0.0))
     assert np.all(flat.ground_height_m == 0.0)
     assert not flat.occupied.any()
     assert flat.takeoff_cell == (5, 5, 0)

@@ -130,10 +130,11 @@ def network_of(world_config: Any, radio: RadioConfig) -> Network:
 
 
 def compute_network_map(world: Any, radio: RadioConfig, network: Network | None = None) -> NetworkMap:
-    """The network map of a ``sar_core.world.World`` (its grid, occupied and ground_height_m)."""
+    """The network map of a ``sar_core.world.World`` (its grid, solid cells and ground_height_m)."""
     if network is None:
         network = network_of(world.config, radio)
-    return compute_network_arrays(world.grid, world.occupied, world.ground_height_m, network, radio)
+    solid = getattr(world, "solid", world.occupied)
+    return compute_network_arrays(world.grid, solid, world.ground_height_m, network, radio)
 
 
 def site_antenna_positions_m(

@@ -282,9 +282,11 @@ def compute_radio_arrays(
 def compute_radio_map(world: Any, radio: RadioConfig) -> RadioMap:
     """The radio map of a ``sar_core.world.World``.
 
-    Uses only its ``grid``, ``occupied``, ``ground_height_m`` and ``bs_position_m``.
+    Uses only its ``grid``, ``solid`` (terrain and obstacles: the air outside the flight band
+    does not block a ray), ``ground_height_m`` and ``bs_position_m``.
     """
-    return compute_radio_arrays(world.grid, world.occupied, world.ground_height_m, world.bs_position_m, radio)
+    solid = getattr(world, "solid", world.occupied)
+    return compute_radio_arrays(world.grid, solid, world.ground_height_m, world.bs_position_m, radio)
 
 
 def fading_db(k_factor_db: float | None, rng: np.random.Generator) -> float:

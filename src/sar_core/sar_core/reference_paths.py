@@ -1,9 +1,11 @@
 """Exact reference planners on the agents' grid and action set: the optima for tests and benchmarks.
 
 * ``shortest_path``: fewest metres through free cells (with 6-connectivity every move is
-  one cell, so this is the fewest moves).
-* ``min_outage_path``: fewest *entered* outage cells first, then fewest metres. The start
-  cell is not counted (the UAV is already there whatever path it takes); the goal cell is.
+  one cell, so this is the fewest moves); with a ``motion``, the least flight time instead
+  (``sar_core.motion``: a climb or descent slower than cruise costs more).
+* ``min_outage_path``: fewest *entered* outage cells first, then fewest metres (or least
+  time, with a ``motion``). The start cell is not counted (the UAV is already there
+  whatever path it takes); the goal cell is.
 
 Both run one Dijkstra search over the flat cell indices in a numba kernel, with a
 lexicographic cost (outage count, length). Off-grid moves do not exist here: a path only
@@ -18,9 +20,10 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
-from sar_core.actions import action_deltas, check_connectivity
+from sar_core.actions import check_connectivity
 from sar_core.errors import ConfigError
 from sar_core.grid import Cell
+from sar_core.motion import MotionConfig, move_costs
 from sar_core.transitions import cached_transitions
 
 _NO_PARENT = -1
@@ -115,7 +118,7 @@ def _check_cell(name: str, cell: Sequence[int], shape: tuple[int, int, int], occ
 
 def _search(
     occupied: npt.NDArray[np.bool_], entry_cost_grid: npt.NDArray[np.int64] | None,
-    start: Sequence[int], goal: Sequence[int], connectivity: int,
+    start: Sequence[int], goal: Sequence[int], connectivity: int, motion: MotionConfig | None,
 ) -> list[Cell] | None:
     if not (isinstance(occupied, np.ndarray) and occupied.dtype == np.bool_ and occupied.ndim == 3):
         raise ConfigError("occupied", getattr(occupied, "shape", type(occupied)), "a bool array [nx, ny, nz]")
@@ -126,7 +129,8 @@ def _search(
     next_state, off_grid = cached_transitions(tuple(shape), connectivity)
     n_states = next_state.shape[0]
     entry = np.zeros(n_states, dtype=np.int64) if entry_cost_grid is None else entry_cost_grid.ravel()
-    step_length = np.linalg.norm(action_deltas(connectivity), axis=1)
+    # Move costs in horizontal cell moves: the move lengths exactly when nothing is slowed.
+    step_length = move_costs(connectivity, motion)
     nx, ny, nz = shape
     s = (s_cell[0] * ny + s_cell[1]) * nz + s_cell[2]
     g = (g_cell[0] * ny + g_cell[1]) * nz + g_cell[2]
@@ -141,20 +145,24 @@ def _search(
 
 
 def shortest_path(
-    occupied: npt.NDArray[np.bool_], start: Sequence[int], goal: Sequence[int], connectivity: int = 6
+    occupied: npt.NDArray[np.bool_], start: Sequence[int], goal: Sequence[int], connectivity: int = 6,
+    motion: MotionConfig | None = None,
 ) -> list[Cell] | None:
     """A shortest path of free cells from ``start`` to ``goal`` (both included), or None if unreachable.
 
-    Raises ConfigError if ``start`` or ``goal`` lies outside the grid or in an occupied cell.
+    With ``motion`` the path of least flight time (climb and descent limits); None = the
+    fewest metres. Raises ConfigError if ``start`` or ``goal`` lies outside the grid or in an
+    occupied cell.
     """
-    return _search(occupied, None, start, goal, connectivity)
+    return _search(occupied, None, start, goal, connectivity, motion)
 
 
 def min_outage_path(
     occupied: npt.NDArray[np.bool_], outage: npt.NDArray[np.bool_],
-    start: Sequence[int], goal: Sequence[int], connectivity: int = 6,
+    start: Sequence[int], goal: Sequence[int], connectivity: int = 6, motion: MotionConfig | None = None,
 ) -> list[Cell] | None:
-    """The path entering the fewest outage cells, and among those a shortest one; None if unreachable.
+    """The path entering the fewest outage cells, and among those a shortest (or, with ``motion``,
+    fastest) one; None if unreachable.
 
     ``outage`` is bool [nx, ny, nz] (True = SNR below threshold). The start cell does not
     count; every later cell of the path, the goal included, does.
@@ -162,7 +170,7 @@ def min_outage_path(
     shape = getattr(occupied, "shape", None)
     if not (isinstance(outage, np.ndarray) and outage.dtype == np.bool_ and outage.shape == shape):
         raise ConfigError("outage", getattr(outage, "shape", type(outage)), f"a bool array of shape {shape}")
-    return _search(occupied, outage.astype(np.int64), start, goal, connectivity)
+    return _search(occupied, outage.astype(np.int64), start, goal, connectivity, motion)
 
 
 def path_length_m(path: Sequence[Sequence[int]], cell_size_m: float) -> float:

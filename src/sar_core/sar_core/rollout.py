@@ -11,6 +11,7 @@ Episode End
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
@@ -20,6 +21,7 @@ import numpy.typing as npt
 
 from sar_core.errors import ConfigError
 from sar_core.grid import Cell, Grid, GridConfig
+from sar_core.motion import MotionConfig, path_time_s
 
 
 class FlightOutcome(Enum):
@@ -37,7 +39,8 @@ class FlightRecord:
 
     ``snr_db[i]`` is the SNR of ``cells[i]`` (empty when no SNR map was given);
     ``steps`` = ``len(cells) - 1`` moves; ``path_length_m`` sums the centre-to-centre
-    distances of the moves.
+    distances of the moves; ``flight_time_s`` their durations under the rollout's speed
+    limits (``sar_core.motion``; NaN when none were given).
     """
 
     cells: list[Cell]
@@ -45,6 +48,7 @@ class FlightRecord:
     steps: int
     path_length_m: float
     snr_db: list[float] = field(default_factory=list)
+    flight_time_s: float = math.nan
 
     @property
     def arrived(self) -> bool:
@@ -66,13 +70,15 @@ def greedy_rollout(
     max_steps: int,
     snr_db_flat: npt.NDArray[np.floating] | None = None,
     grid: Grid | None = None,
+    motion: MotionConfig | None = None,
 ) -> FlightRecord:
     """Fly ``choose_action`` from flat state ``start`` towards ``goal`` for at most ``max_steps`` moves.
 
     ``next_state`` [S, A] is the transition table, ``occupied_flat`` [S] the solid cells,
     ``snr_db_flat`` [S] an optional SNR map (dB). ``grid`` converts states to cells and
     metres (default: the default 100 x 100 x 10 grid of 10 m cells); its cell count must
-    be S. Raises ConfigError on inconsistent input or an action outside [0, A).
+    be S. ``motion`` gives the record's ``flight_time_s``. Raises ConfigError on inconsistent
+    input or an action outside [0, A).
     """
     grid = Grid(GridConfig()) if grid is None else grid
     n_states, n_actions = next_state.shape
@@ -106,6 +112,8 @@ def greedy_rollout(
     steps_m = np.diff(np.asarray(cells, dtype=float), axis=0) * grid.cell_size_m
     length_m = float(np.linalg.norm(steps_m, axis=1).sum()) if len(cells) > 1 else 0.0
     snr = [float(snr_db_flat[i]) for i in states] if snr_db_flat is not None else []
+    time_s = math.nan if motion is None else path_time_s(cells, grid.cell_size_m, motion)
     return FlightRecord(
-        cells=cells, outcome=outcome, steps=len(states) - 1, path_length_m=length_m, snr_db=snr
+        cells=cells, outcome=outcome, steps=len(states) - 1, path_length_m=length_m, snr_db=snr,
+        flight_time_s=time_s,
     )

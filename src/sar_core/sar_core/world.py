@@ -2,7 +2,14 @@
 
 Frame: ENU ``map`` (REP 103), metres, origin at the south-west ground corner of the region,
 z = 0 at the lowest point of the terrain. A cell is solid (``occupied``) when its centre lies
-below the terrain surface or below the top of an obstacle column standing on it.
+below the terrain surface or below the top of an obstacle column standing on it (``solid``).
+
+Flight band: a free cell is flyable when its centre lies between ``min_agl_m`` and
+``max_agl_m`` above the ground of its column (and below the ceiling ``max_altitude_m``).
+``occupied`` is what the planners, the rollouts and the sim's references avoid: solid, or
+outside the band. The grid stays absolute (z above the datum) and the band is a mask on it,
+so positions, rays and altitudes keep one meaning everywhere; docs/world.md gives the memory
+cost of that choice. The radio's rays cross ``solid`` only: the air outside the band is air.
 
 ``build_world`` is a pure function of ``WorldConfig``: the same config gives a bit-identical
 world (see ``world_hash``). The seed feeds two independent child generators
@@ -39,6 +46,7 @@ if TYPE_CHECKING:
 PREFIX = "world."
 SEED_MAX = 2**32 - 1
 ORIGIN_FIELDS = ("origin_lat_deg", "origin_lon_deg", "origin_alt_m")
+BAND_KEYS = (PREFIX + "min_agl_m", PREFIX + "max_agl_m")
 
 
 @dataclass(frozen=True)
@@ -111,6 +119,14 @@ class WorldConfig(GridConfig):
         None, "WGS84 longitude of the base-station site, instead of bs_xy_m (needs the origin)", "deg",
         min_value=-180.0, max_value=180.0, optional_kind="float",
     )
+    min_agl_m: float = spec(
+        30.0, "Floor of the flight band above the local ground (terrain, not obstacles)", "m",
+        min_value=0.0, max_value=10000.0,
+    )
+    max_agl_m: float = spec(
+        120.0, "Top of the flight band above the local ground (EASA open category: 120 m)", "m",
+        min_value=0.0, min_exclusive=True, max_value=10000.0,
+    )
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -120,6 +136,10 @@ class WorldConfig(GridConfig):
             raise ConfigError(
                 PREFIX + "obstacle_max_height_m", self.obstacle_max_height_m,
                 f"a number >= world.obstacle_min_height_m ({self.obstacle_min_height_m} m)",
+            )
+        if self.max_agl_m <= self.min_agl_m:
+            raise ConfigError(
+                PREFIX + "max_agl_m", self.max_agl_m, f"a number > world.min_agl_m ({self.min_agl_m} m)",
             )
         self._check_geo_fields()
         for name in ("takeoff_xy_m", "bs_xy_m"):
@@ -235,12 +255,14 @@ class World:
         config: the config it was built from.
         grid: index arithmetic of its grid.
         ground_height_m: float64 [nx, ny], terrain surface height above z = 0 at each column centre, m.
-        occupied: bool [nx, ny, nz], True = solid (terrain or obstacle).
-        takeoff_cell: lowest free cell above the ground in the take-off column.
+        occupied: bool [nx, ny, nz], True = not flyable: solid, or outside the flight band.
+        takeoff_cell: lowest flyable cell in the take-off column (the band's floor there).
         bs_position_m: float64 (3,), ENU position of the base-station antenna, m (may lie above
             the flyable ceiling when the ground there is high).
         obstacle_height_m: float64 [nx, ny], obstacle column height above the ground, 0 where
             there is none; None for a world assembled by hand.
+        solid_mask: bool [nx, ny, nz], True = terrain or obstacle; None when it equals
+            ``occupied`` (a world assembled by hand). Read it through ``solid``.
     """
 
     config: WorldConfig
@@ -250,6 +272,12 @@ class World:
     takeoff_cell: Cell
     bs_position_m: npt.NDArray[np.float64]
     obstacle_height_m: npt.NDArray[np.float64] | None = None
+    solid_mask: npt.NDArray[np.bool_] | None = None
+
+    @property
+    def solid(self) -> npt.NDArray[np.bool_]:
+        """bool [nx, ny, nz]: terrain and obstacles, what blocks a ray and what a UAV crashes into."""
+        return self.occupied if self.solid_mask is None else self.solid_mask
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -273,10 +301,19 @@ def solid_below(grid: Grid, top_m: npt.NDArray[np.float64]) -> npt.NDArray[np.bo
     return centres_z_m[None, None, :] < top_m[:, :, None]
 
 
+def in_band(
+    grid: Grid, ground_m: npt.NDArray[np.float64], min_agl_m: float, max_agl_m: float,
+) -> npt.NDArray[np.bool_]:
+    """bool [nx, ny, nz]: cells whose centre lies in [ground + min_agl_m, ground + max_agl_m]."""
+    nz = grid.shape[2]
+    agl_m = (np.arange(nz) + 0.5) * grid.cell_size_m - ground_m[:, :, None]
+    return (agl_m >= min_agl_m) & (agl_m <= max_agl_m)
+
+
 def build_world(config: WorldConfig) -> World:
     """Build the world of ``config``: deterministic and bit-identical for the same config.
 
-    Raises ConfigError for an unusable DEM or when the terrain at the take-off point
+    Raises ConfigError for an unusable DEM or when the flight band at the take-off point
     leaves no free cell below the ceiling.
     """
     grid = Grid(config.grid_config)
@@ -298,16 +335,17 @@ def build_world(config: WorldConfig) -> World:
         (nx, ny), config.obstacle_density, config.obstacle_min_height_m,
         config.obstacle_max_height_m, (takeoff_ij, bs_ij), np.random.default_rng(obstacle_seed),
     )
-    occupied = solid_below(grid, ground_m + obstacle_m)
+    solid = solid_below(grid, ground_m + obstacle_m)
+    occupied = solid | ~in_band(grid, ground_m, config.min_agl_m, config.max_agl_m)
     free_k = np.flatnonzero(~occupied[takeoff_ij])
     if free_k.size == 0:
         raise ConfigError(
             PREFIX + "takeoff_xy_m", config.takeoff_xy_m,
-            f"a point whose ground lies below world.max_altitude_m ({config.max_altitude_m} m); "
-            f"the ground there is {ground_m[takeoff_ij]:.1f} m",
+            f"a point whose ground + world.min_agl_m lies below world.max_altitude_m "
+            f"({config.max_altitude_m} m); the ground there is {ground_m[takeoff_ij]:.1f} m",
         )
     bs_position_m = np.array([*bs_xy_m, ground_m[bs_ij] + config.bs_antenna_height_m])
-    for array in (ground_m, occupied, obstacle_m, bs_position_m):
+    for array in (ground_m, occupied, solid, obstacle_m, bs_position_m):
         array.setflags(write=False)
     return World(
         config=config,
@@ -317,6 +355,7 @@ def build_world(config: WorldConfig) -> World:
         takeoff_cell=(takeoff_ij[0], takeoff_ij[1], int(free_k[0])),
         bs_position_m=bs_position_m,
         obstacle_height_m=obstacle_m,
+        solid_mask=solid,
     )
 
 
@@ -324,9 +363,16 @@ def world_hash(world: World) -> str:
     """sha256 hex digest of the world's config and of every array, bit for bit.
 
     Optional fields left unset are not part of it, so adding one keeps every existing hash.
+    The band fields act only through ``occupied`` and ``takeoff_cell``, both hashed, so they are
+    left out too: a band that leaves every cell as it was (the paper scenarios' 0-100 m) keeps
+    the world's hash, its stored Q-tables and its cached radio maps. ``solid`` follows from the
+    hashed ground and obstacle arrays.
     """
     digest = hashlib.sha256()
-    flat = {key: value for key, value in to_flat(world.config, PREFIX).items() if value is not None}
+    flat = {
+        key: value for key, value in to_flat(world.config, PREFIX).items()
+        if value is not None and key not in BAND_KEYS
+    }
     digest.update(json.dumps(flat, sort_keys=True).encode())
     digest.update(json.dumps([int(c) for c in world.takeoff_cell]).encode())
     arrays = {

@@ -36,7 +36,7 @@ import numpy.typing as npt
 from sar_core.errors import ConfigError
 from sar_core.grid import Grid
 from sar_core.params import from_flat, to_flat
-from sar_core.world import PREFIX, World, WorldConfig, world_hash
+from sar_core.world import PREFIX, World, WorldConfig, solid_below, world_hash
 
 RADIO_PREFIX = "radio."
 RADIO_ARRAYS = {"snr_db": np.float32, "rsrp_dbm": np.float32, "los": np.bool_}
@@ -116,6 +116,9 @@ def load_npz(path: str | os.PathLike[str]) -> WorldExport:
         takeoff_cell=tuple(int(c) for c in data["takeoff_cell"]),
         bs_position_m=data["bs_position_m"],
         obstacle_height_m=obstacle_m,
+        # Terrain and obstacles, which the band's mask in occupied hides: they follow from the arrays.
+        solid_mask=None if obstacle_m is None else solid_below(
+            Grid(world_config.grid_config), data["ground_height_m"] + obstacle_m),
     )
     if world_hash(world) != str(data["world_hash"]):
         raise ConfigError(

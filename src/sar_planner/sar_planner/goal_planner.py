@@ -21,6 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 from sar_core.grid import Cell
+from sar_core.motion import PREFIX as MOTION_PREFIX
+from sar_core.motion import MotionConfig, slowdowns
 from sar_core.params import to_flat
 from sar_core.qtable_store import QTableStore
 from sar_core.rollout import FlightOutcome, FlightRecord, greedy_rollout
@@ -47,22 +49,23 @@ class Plan:
 
 def train_plan(
     world: World, config: StrategicConfig, goal: Cell, anchor: Cell | None = None,
-    store_dir: str = "",
+    store_dir: str = "", motion: MotionConfig | None = None,
 ) -> Plan:
     """Train (or load) the table of ``goal``; with ``anchor``, train it anchored at that cell.
 
     The store (``store_dir`` non-empty) keeps the take-off-anchored table of each goal cell;
-    re-plans are not stored, as they depend on where a flight happened to go.
+    re-plans are not stored, as they depend on where a flight happened to go. ``motion`` gives
+    the move costs of the rewards; a stored table names them when they slow some move.
     Raises ConfigError for a goal (or anchor) that is not a free cell reachable from take-off.
     """
-    agent = StrategicAgent.from_world(world, config)
+    agent = StrategicAgent.from_world(world, config, motion)
     if anchor is not None or not store_dir:
         result = agent.train(goal, anchor)
         return Plan(goal, anchor, result.q, agent.policy(goal), "trained", result.train_time_s)
     agent.check_goal(goal)
     loaded = QTableStore(store_dir).get_or_train(
         STORE_KIND, "_".join(str(c) for c in goal), world_hash=world_hash(world),
-        config=to_flat(config, StrategicConfig.PREFIX), train=lambda: agent.train(goal).q,
+        config=store_config(config, motion), train=lambda: agent.train(goal).q,
         shape=agent.next_state.shape,
     )
     agent.set_table(goal, loaded.table)
@@ -71,21 +74,31 @@ def train_plan(
     )
 
 
+def store_config(config: StrategicConfig, motion: MotionConfig | None) -> dict[str, object]:
+    """The configuration a stored table is trained under: the strategic section, and the speed
+    limits when they slow some move (so the paper's uniform vehicle keeps its stored tables)."""
+    flat: dict[str, object] = to_flat(config, StrategicConfig.PREFIX)
+    if motion is not None and np.any(slowdowns(config.connectivity, motion) > 0.0):
+        flat.update(to_flat(motion, MOTION_PREFIX))
+    return flat
+
+
 class PlanFlights:
     """Greedy flights of a plan's policy over one world (for ``path/planned`` and re-plan checks)."""
 
-    def __init__(self, world: World, config: StrategicConfig) -> None:
-        agent = StrategicAgent.from_world(world, config)
+    def __init__(self, world: World, config: StrategicConfig, motion: MotionConfig | None = None) -> None:
+        agent = StrategicAgent.from_world(world, config, motion)
         self.grid = world.grid
         self.next_state = agent.next_state
         self.occupied_flat = agent.occupied_flat
         self.max_steps = config.rollout_max_steps
+        self.motion = agent.motion
 
     def flight(self, plan: Plan, cell: Cell) -> FlightRecord:
         """The greedy flight of ``plan`` from the free ``cell``."""
         return greedy_rollout(
             plan.policy.__getitem__, self.next_state, self.occupied_flat, self.grid.flat_index(cell),
-            self.grid.flat_index(plan.goal), self.max_steps, grid=self.grid,
+            self.grid.flat_index(plan.goal), self.max_steps, grid=self.grid, motion=self.motion,
         )
 
 

@@ -17,7 +17,13 @@ Reward (defaults; all are ``strategic.*`` parameters)
     * ``penalty_farther`` (-2) otherwise (a move that keeps or increases the distance);
     * ``off_grid_penalty`` (-5) instead, for a move out of the region (the UAV stays put);
     * ``crash_penalty`` (-100), terminal, for entering an occupied cell;
-    * ``arrival_reward`` (+100), terminal, for entering the goal.
+    * ``arrival_reward`` (+100), terminal, for entering the goal;
+    * with a vehicle whose climb or descent is slower than its cruise (``sar_core.motion``),
+      a move slowed by ``x`` horizontal cell moves beyond its length also pays
+      ``x * (reward_closer - penalty_farther) / 2``: with 6-connectivity a path of D + 2m moves
+      and total slowdown X then earns ``(reward_closer - penalty_farther) / 2 * (2m + X)`` less
+      than a shortest unslowed one, and 2m + X is its extra flight time in cell moves, so the
+      best path is a fastest one (undiscounted), the path the time-cost A* finds.
     With 6-connectivity every move changes the L1 distance by one and decreases the
     Euclidean distance exactly when it decreases the L1 distance, so a path of D + 2m moves
     from L1 distance D makes m away-moves and earns m * (reward_closer + penalty_farther)
@@ -51,6 +57,7 @@ from sar_core.actions import check_connectivity
 from sar_core.corridor import corridor_mask
 from sar_core.errors import ConfigError
 from sar_core.grid import Cell, Grid, GridConfig
+from sar_core.motion import MotionConfig, slowdowns
 from sar_core.params import spec
 from sar_core.qlearning import EpisodeStats, QLearningConfig, greedy_policy, run_episodes
 from sar_core.reference_paths import free_component
@@ -169,7 +176,7 @@ class StrategicAgent:
 
     def __init__(
         self, occupied: npt.NDArray[np.bool_], takeoff_cell: Cell, config: StrategicConfig | None = None,
-        cell_size_m: float = 10.0,
+        cell_size_m: float = 10.0, motion: MotionConfig | None = None,
     ) -> None:
         if not (isinstance(occupied, np.ndarray) and occupied.dtype == np.bool_ and occupied.ndim == 3):
             given = getattr(occupied, "shape", type(occupied))
@@ -187,11 +194,23 @@ class StrategicAgent:
         self._takeoff_component = free_component(self.occupied, self.takeoff_cell, self.config.connectivity)
         self._cells = np.indices(self.shape).reshape(3, -1).T.astype(np.int64)  # [S, 3]
         self._tables: dict[Cell, TrainingResult] = {}
+        self.motion = motion
+        self._slowdown = slowdowns(self.config.connectivity, motion)  # [A], horizontal cell moves
 
     @classmethod
-    def from_world(cls, world: object, config: StrategicConfig | None = None) -> StrategicAgent:
-        """An agent for a ``sar_core.world.World`` (anything with occupied, takeoff_cell, grid)."""
-        return cls(world.occupied, world.takeoff_cell, config, world.grid.cell_size_m)  # type: ignore[attr-defined]
+    def from_world(
+        cls, world: object, config: StrategicConfig | None = None, motion: MotionConfig | None = None,
+    ) -> StrategicAgent:
+        """An agent for a ``sar_core.world.World`` (anything with occupied, takeoff_cell, grid).
+
+        ``motion`` gives the move costs (None: every move at cruise speed, the paper's set-up).
+        """
+        return cls(world.occupied, world.takeoff_cell, config, world.grid.cell_size_m, motion)  # type: ignore[attr-defined]
+
+    @property
+    def slows_moves(self) -> bool:
+        """True if the vehicle's climb or descent limits slow some move (its rewards pay for it)."""
+        return bool(np.any(self._slowdown > 0.0))
 
     # -------------------------------------------------------------------- validation
 
@@ -240,6 +259,8 @@ class StrategicAgent:
         dist2 = np.sum((self._cells - goal) ** 2, axis=1)  # squared distance in cells: exact integers
         closer = dist2[self.next_state[at]] < dist2[at, None]
         reward = np.where(closer, cfg.reward_closer, cfg.penalty_farther)
+        if self.slows_moves:
+            reward = reward - self._slowdown[None, :] * ((cfg.reward_closer - cfg.penalty_farther) / 2.0)
         reward = np.where(self.off_grid[at], cfg.off_grid_penalty, reward)
         if with_obstacles:
             reward = np.where(terminal[at], cfg.crash_penalty, reward)

@@ -38,6 +38,8 @@ from rclpy.node import Node
 from sar_core.actions import action_names
 from sar_core.errors import ConfigError
 from sar_core.grid import Cell
+from sar_core.motion import PREFIX as MOTION_PREFIX
+from sar_core.motion import MotionConfig
 from sar_core.qtable_store import StoreError
 from sar_core.reachability import reachable_mask
 from sar_core.rollout import FlightRecord
@@ -74,12 +76,15 @@ class StrategicNode(Node):
         super().__init__(self.NODE_NAME)
         self.params = ConfigParameters(self, [
             ConfigSection(WorldConfig, "world.", read_only=True),
+            # The vehicle's climb and descent limits: the move costs of the rewards.
+            ConfigSection(MotionConfig, MOTION_PREFIX, read_only=True),
             ConfigSection(StrategicConfig, StrategicConfig.PREFIX),
             ConfigSection(StoreConfig, "store."),
             ConfigSection(ProposalConfig, PROPOSAL_PREFIX),
         ])
         self.params.add_listener(self._on_config)
         self.world = build_world(self.params.get(WorldConfig))
+        self.motion = self.params.get(MotionConfig)
         self.cell_poses = CellPoses(self.world.grid)
         self._lock = threading.Lock()
         self._set_config(self.params.get(StrategicConfig))
@@ -114,7 +119,7 @@ class StrategicNode(Node):
             self.config = config
             self.reachable = reachable_mask(self.world, config.connectivity)
             self.action_names = action_names(config.connectivity)
-            self.flights = PlanFlights(self.world, config)
+            self.flights = PlanFlights(self.world, config, self.motion)
 
     def _on_config(self, config: object) -> None:
         # New training parameters apply from the next goal (or re-plan) on.
@@ -166,7 +171,7 @@ class StrategicNode(Node):
             config = self.config
         self._publish_status()
         store_dir = self.params.get(StoreConfig).directory
-        future = self._trainer.submit(train_plan, self.world, config, goal, anchor, store_dir)
+        future = self._trainer.submit(train_plan, self.world, config, goal, anchor, store_dir, self.motion)
         future.add_done_callback(lambda f: self._on_trained(f, generation))
 
     def _on_trained(self, future: Future, generation: int) -> None:

@@ -2,8 +2,10 @@
 
 Kinematics
     A point mass that flies in a straight line toward its setpoint at ``max_speed_mps``
-    (15 m/s, Table I of the paper) and stops on it; no acceleration limits, because the
-    planner only needs the time a cell-to-cell move takes.
+    (15 m/s, Table I of the paper) and stops on it, slowed along the line where its climb or
+    descent would exceed ``max_climb_mps`` / ``max_descent_mps`` (``sar_core.motion``: the
+    move costs the planners use); no acceleration limits, because the planner only needs the
+    time a cell-to-cell move takes.
 
 Crash
     Entering an occupied cell of the world (terrain or obstacle). Every cell the straight
@@ -31,6 +33,7 @@ from enum import Enum
 import numpy as np
 import numpy.typing as npt
 from sar_core.grid import Cell, Grid
+from sar_core.motion import M30T_MAX_CLIMB_MPS, M30T_MAX_DESCENT_MPS, MotionConfig, segment_speed_mps
 from sar_core.params import check_fields, spec
 from sar_core.world import World
 
@@ -59,6 +62,14 @@ class SimConfig:
         15.0, "Maximum (and cruise) speed of the UAV (paper Table I)", "m/s",
         min_value=0.0, min_exclusive=True, max_value=100.0,
     )
+    max_climb_mps: float = spec(
+        M30T_MAX_CLIMB_MPS, "Maximum climb rate (DJI Matrice 30T: 6 m/s; docs/world.md)", "m/s",
+        min_value=0.0, min_exclusive=True, max_value=100.0,
+    )
+    max_descent_mps: float = spec(
+        M30T_MAX_DESCENT_MPS, "Maximum descent rate (DJI Matrice 30T: 5 m/s; docs/world.md)", "m/s",
+        min_value=0.0, min_exclusive=True, max_value=100.0,
+    )
     seed: int = spec(0, "Seed of the link measurement noise and fading", min_value=0, max_value=2**32 - 1)
     bs_power_drop_db: float = spec(
         0.0, "Channel change: drop of the base-station transmit power (lowers SNR and RSRP)", "dB",
@@ -79,6 +90,11 @@ class SimConfig:
 
     def __post_init__(self) -> None:
         check_fields(self, PREFIX)
+
+    @property
+    def motion(self) -> MotionConfig:
+        """The speed limits, as the agents read them for their move costs."""
+        return MotionConfig(self.max_speed_mps, self.max_climb_mps, self.max_descent_mps)
 
     @property
     def step_ns(self) -> int:
@@ -249,9 +265,10 @@ class UavSim:
             self.velocity_mps = np.zeros(3)
             return StepResult(self.state, False)
         start = self.position_m
-        end = step_toward(start, self.setpoint_m, self.config.max_speed_mps, dt_s)
+        speed_mps = segment_speed_mps(self.setpoint_m - start, self.config.motion)
+        end = step_toward(start, self.setpoint_m, speed_mps, dt_s)
         for cell, t_in, t_out in cells_on_segment(self.world.grid, start, end):
-            if self.world.occupied[cell]:
+            if self.world.solid[cell]:
                 # Stop inside the solid cell, so that the pose shows the crash cell too.
                 self.position_m = start + (end - start) * (0.5 * (t_in + t_out))
                 self.distance_flown_m += float(np.linalg.norm(self.position_m - start))

@@ -23,6 +23,10 @@ For one scenario and one seed k (``run_seed``):
    * ``astar``: the shortest path (``reference_paths.shortest_path``);
    * ``min_outage``: the fewest outage cells, then the shortest (``min_outage_path``).
 
+   Both references and the strategic rewards take the scenario's move costs (``sim.max_speed_mps``,
+   ``max_climb_mps``, ``max_descent_mps``; ``sar_core.motion``): the paper scenarios give the
+   paper's uniform 15 m/s, so their tables are those of length-based costs.
+
    The agents' training seeds are their configured seeds + k.
 
 Everything here is pure (no ROS) and deterministic for a given scenario, seed and budget.
@@ -46,6 +50,7 @@ from sar_arbiter.decision import ArbiterConfig
 from sar_arbiter.mission_tracker import MissionConfig
 from sar_core.errors import ConfigError
 from sar_core.grid import Cell
+from sar_core.motion import motion_from_flat
 from sar_core.radio_map import RadioConfig, compute_radio_map
 from sar_core.reachability import reachable_mask, sample_destinations
 from sar_core.reference_paths import min_outage_path, path_length_m, shortest_path
@@ -182,7 +187,10 @@ def _setup(method: str, scenario: Scenario, world: World, radio_map: Any, seed: 
     t0 = time.perf_counter()
     coverage_agent = CoverageAgent.from_world(world, radio_map, coverage, estimate)
     coverage_agent.train()
-    setup = MethodSetup(StrategicAgent.from_world(world, strategic), coverage_agent, arbiter, guard=not paper)
+    motion = motion_from_flat(scenario.flat)
+    setup = MethodSetup(
+        StrategicAgent.from_world(world, strategic, motion), coverage_agent, arbiter, guard=not paper
+    )
     return setup, time.perf_counter() - t0
 
 
@@ -210,6 +218,7 @@ def run_seed(scenario_name: str, seed: int, settings: BenchSettings) -> SeedRun:
         export_npz(settings.export_dir / f"{scenario.name}-seed{seed}.npz", world, truth, radio)
 
     mission = scenario.section(MissionConfig, "mission.")
+    motion = motion_from_flat(scenario.flat)  # the move costs of the references and the rewards
     setups: dict[str, MethodSetup] = {}
     timings["coverage_training"] = 0.0
     for method in AGENT_METHODS:
@@ -233,8 +242,8 @@ def run_seed(scenario_name: str, seed: int, settings: BenchSettings) -> SeedRun:
 
     for goal in goals:
         t = time.perf_counter()
-        astar_cells = shortest_path(world.occupied, world.takeoff_cell, goal)
-        outage_cells = min_outage_path(world.occupied, outage, world.takeoff_cell, goal)
+        astar_cells = shortest_path(world.occupied, world.takeoff_cell, goal, motion=motion)
+        outage_cells = min_outage_path(world.occupied, outage, world.takeoff_cell, goal, motion=motion)
         if astar_cells is None or outage_cells is None:
             raise ConfigError("destination", goal, "a cell reachable from take-off")
         astar = _path_record(astar_cells, truth.snr_db, cell_size_m)

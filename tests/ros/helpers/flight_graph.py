@@ -46,6 +46,7 @@ SMALL_WORLD = {
     "world.seed": 5, "world.size_x_m": 200.0, "world.size_y_m": 200.0, "world.max_altitude_m": 30.0,
     "world.bs_xy_m": [100.0, 100.0], "world.takeoff_xy_m": [5.0, 5.0], "world.obstacle_density": 0.1,
     "world.obstacle_max_height_m": 40.0, "world.terrain_relief_m": 5.0,
+    "world.min_agl_m": 0.0, "world.max_agl_m": 100.0,  # the paper's band: every free cell flyable
 }
 """A 20 x 20 x 3-cell world (10 % obstacle columns) whose tables train in a fraction of a
 second, so that a node starts (or restarts) in seconds; flights across it take up to 40 moves."""
