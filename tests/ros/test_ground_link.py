@@ -21,6 +21,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from helpers import NodeProcess, Probe, start_node, wait_for
 from helpers.flight_graph import SMALL_WORLD
+from helpers.ground_domain import ground_domain_id
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -41,15 +42,6 @@ TELEMETRY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
 STATUS_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 TIMEOUT_S = 15.0
-
-
-def ground_domain_id() -> int:
-    """A domain for the ground: ``SAR_UAV_GROUND_DOMAIN_ID``, else the run's own + 100 (test runs
-    claim 10-99, so no other run's UAV domain), else + 1."""
-    if "SAR_UAV_GROUND_DOMAIN_ID" in os.environ:
-        return int(os.environ["SAR_UAV_GROUND_DOMAIN_ID"])
-    uav = int(os.environ["ROS_DOMAIN_ID"])
-    return uav + 100 if uav + 100 <= 232 else uav + 1
 
 
 class GroundProbe:
@@ -171,3 +163,15 @@ def test_telemetry_at_the_ground_matches_the_link_up_time(bridge: Bridge) -> Non
     # ... and clearly fewer than if nothing had been dropped while down.
     assert received < TELEMETRY_RATE_HZ * (end_s - start_s) - 0.5 * TELEMETRY_RATE_HZ * down_s
     assert len({seq for seq, _ in bridge.ground.frames}) == len(bridge.ground.frames)
+
+
+def test_a_ground_domain_equal_to_the_uav_domain_is_refused_at_start(tmp_path: Path) -> None:
+    own = int(os.environ["ROS_DOMAIN_ID"])
+    node = start_node("sar_network", "ground_link", tmp_path, scenario=SCENARIO,
+                      parameters={"ground_link.ground_domain_id": own})
+    try:
+        assert node.wait_exit(15.0) == 2
+        refusal = f"ground_link.ground_domain_id: got {own}; accepted: a ROS domain other than the UAV's own"
+        assert refusal in node.output()
+    finally:
+        node.stop()

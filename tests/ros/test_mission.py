@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from helpers import Probe
+from helpers.ground_domain import ground_domain_id
 from helpers.small_scenario import write_small_scenario
 from sar_core.geo import to_map
 from sar_core.reachability import reachable_mask
@@ -127,10 +128,12 @@ def flight(scenario: Path, tmp_path_factory: pytest.TempPathFactory) -> Flight:
     directory = tmp_path_factory.mktemp("flight")
     namespace = f"/e2e_{os.getpid()}"
     goal_m, goal_cell, optimum = mid_goal(scenario)
+    # Flown with the operator side in a ground domain of its own (through ground_link), so that every
+    # test of the report also checks what the ground received; the other missions here fly without.
     result = subprocess.run(
         mission_command(scenario, namespace, "--goal", *map(str, goal_m), "--json", str(directory / "r.json"),
                         "--png", str(directory / "f.png"), "--geojson", str(directory / "f.geojson"),
-                        "--timeout-s", str(MISSION_TIMEOUT_S)),
+                        "--timeout-s", str(MISSION_TIMEOUT_S), "--ground-domain", str(ground_domain_id())),
         capture_output=True, text=True, timeout=MISSION_TIMEOUT_S + 60,
     )
     return Flight(scenario, namespace, result, directory, goal_cell, optimum)
@@ -150,6 +153,22 @@ def test_mission_flies_to_the_goal_and_writes_the_report(flight: Flight) -> None
     for line in ("arrived        yes", "crashes        0", "outage steps", "A* optimum", "flight time"):
         assert line in result.stdout
     assert node_pids(flight.namespace) == {}
+
+
+def test_the_report_says_what_the_ground_received_through_ground_link(flight: Flight) -> None:
+    assert flight.result.returncode == 0, flight.result.stdout + flight.result.stderr
+    ground = flight.report()["ground"]
+    up_s, down_s = ground["link_up_time_s"], ground["link_down_time_s"]
+    link_share_pct = 100.0 * up_s / (up_s + down_s)
+    # Every frame sent while the link was up arrives (HARQ loses about none); the span differs from
+    # ground_link's whole life, hence the margin.
+    assert 0.0 < ground["telemetry_delivered_pct"] <= 100.0
+    assert ground["telemetry_received"] <= ground["telemetry_sent"]
+    assert abs(ground["telemetry_delivered_pct"] - link_share_pct) <= 15.0
+    assert ground["longest_gap_s"] >= 0.1   # at least one frame period, 10 Hz
+    # Each pose waits for the core network's 20 ms (sim time), at least.
+    assert 15.0 <= ground["pose_age_ms_p50"] <= ground["pose_age_ms_p99"]
+    assert ground["poses_received"] > 0 and "ground         telemetry" in flight.result.stdout
 
 
 def test_the_geojson_of_a_flown_mission_maps_back_to_its_flown_cells(flight: Flight) -> None:
