@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import enum
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -87,6 +87,7 @@ class SearchMission:
         outage_threshold_db: float, link_loss_timeout_s: float, speed_mps: float,
         endurance_s: float, reserve_s: float, max_gap_rounds: int, silence_timeout_s: float,
         target_column: tuple[int, int] | None = None,
+        seen_of: Callable[[Cell], npt.NDArray[np.bool_]] | None = None,
     ) -> None:
         if not namespaces:
             raise ValueError("namespaces must name at least one UAV")
@@ -105,6 +106,8 @@ class SearchMission:
         self.start_ns: int | None = None
         self.time_to_share_ns: int | None = None
         self.reassignments = 0
+        # What the camera sees from one cell: seen_columns, or a cache of it (the benchmark's).
+        self._seen_of = seen_of or (lambda cell: seen_columns(world, sensor, [cell]))
 
     # --- plan and waypoints -----------------------------------------------------------------
 
@@ -153,7 +156,7 @@ class SearchMission:
             return None   # the status of the previous flight, before this goal was taken
         if state == CRASHED:
             uav.crashed = True
-            self._lose([u])
+            self.drop([u])
             return None
         if state == ARRIVED or state in GIVEN_UP:
             return self._next_goal(u)
@@ -177,7 +180,7 @@ class SearchMission:
         uav.track.append(cell)
         if uav.outage.in_outage:
             uav.outage_cells.append(cell)
-        now_seen = seen_columns(self.world, self.sensor, [cell])
+        now_seen = self._seen_of(cell)
         self.seen |= now_seen
         if self.time_to_share_ns is None and self.plan is not None and self.searchable_cells and \
                 self.seen_cells >= TIME_TO_SHARE * self.searchable_cells:
@@ -207,9 +210,11 @@ class SearchMission:
             if uav.state is not UavState.LOST and uav.last_heard_s is not None
             and now_s - uav.last_heard_s > self.silence_timeout_s
         ]
-        return silent, self._lose(silent) if silent else {}
+        return silent, self.drop(silent) if silent else {}
 
-    def _lose(self, lost: Sequence[int]) -> dict[int, Cell]:
+    def drop(self, lost: Sequence[int]) -> dict[int, Cell]:
+        """Lose the UAVs ``lost``; the others share their unseen columns. Returns the new goals of
+        the UAVs whose flight had ended (the others take their new waypoints when it ends)."""
         for u in lost:
             uav = self.uavs[u]
             uav.state, uav.goal, uav.queue = UavState.LOST, None, []

@@ -1,4 +1,5 @@
-"""``sar-uav bench``: the paper's Table II re-run beside the exact optima (``paper``), and speed (``perf``).
+"""``sar-uav bench``: the paper's Table II re-run beside the exact optima (``paper``), team searches
+(``search``, ``bench_search``), and speed (``perf``).
 
 ``sar-uav bench paper`` flies N random reachable destinations per seed of each paper scenario
 with the methods ``paper``, ``default``, ``astar`` and ``min_outage`` (``bench_paper``), prints
@@ -66,6 +67,24 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     paper.add_argument("--jobs", type=int, default=os.cpu_count() or 1, metavar="J",
                        help="worker processes, one (scenario, seed) each at a time (default: the core count)")
     paper.set_defaults(func=run_paper)
+    search = sub.add_parser(
+        "search",
+        help="team searches of the paper's worlds: connectivity-aware against blind lanes, 1-3 UAVs",
+        description=(
+            "For each scenario and seed, teams of 1, 2 and 3 UAVs search the whole region with the "
+            "connectivity-aware plan and legs and with the blind lanes (same division, A* legs), and a "
+            "team of 3 that loses a UAV at 30 %% seen; flights are simulated without ROS through the "
+            "search_planner's mission monitor. Prints the table and the issue's targets (docs/search.md)."
+        ),
+    )
+    search.add_argument("--seeds", type=int, default=2, metavar="K", help="seeds 0..K-1 (default 2)")
+    search.add_argument("--scenarios", default=",".join(bench_paper.PAPER_SCENARIOS), metavar="A,B,C",
+                        help="comma-separated scenarios (default: the three paper scenarios)")
+    search.add_argument("--jobs", type=int, default=os.cpu_count() or 1, metavar="J",
+                        help="worker processes, one (scenario, seed) each at a time "
+                             "(default: the core count)")
+    search.add_argument("--json", metavar="PATH", help="write every run (tracks included) as JSON here")
+    search.set_defaults(func=run_search)
     perf = sub.add_parser("perf", help="engine, training, radio-map and mission speed on this machine",
                           description="Engine and plain-Python Q-update rates, training, SNR-map, "
                                       "mission and ROS decision-latency figures of this machine.")
@@ -142,6 +161,30 @@ def _shown_arguments(args: argparse.Namespace) -> list[str]:
     if args.quick:
         shown.append("--quick")
     return shown
+
+
+def run_search(args: argparse.Namespace) -> int:
+    from sar_tools import bench_search
+
+    scenarios = [s.strip() for s in args.scenarios.split(",") if s.strip()]
+    if not scenarios:
+        raise ConfigError("--scenarios", args.scenarios, "one or more scenario names, comma-separated")
+    t0 = time.perf_counter()
+    runs = bench_search.run_bench(scenarios, args.seeds, args.jobs)
+    wall_s = time.perf_counter() - t0
+    rows = bench_search.summarize(runs)
+    shown = [f"--seeds {args.seeds}"]
+    if args.scenarios != ",".join(bench_paper.PAPER_SCENARIOS):
+        shown.append(f"--scenarios {shlex.quote(args.scenarios)}")
+    print(bench_search.markdown_table(rows, " ".join(["sar-uav bench search", *shown])), end="")
+    print("\n".join(bench_search.targets(rows)))
+    print(f"\n{len(runs)} searches in {wall_s:.1f} s on {os.cpu_count() or 0} cores "
+          f"({args.jobs} worker process(es)).")
+    if args.json:
+        results = {"runs": runs, "summary": rows, "wall_time_s": wall_s, "cpu_count": os.cpu_count() or 0,
+                   "settings": {"seeds": args.seeds, "scenarios": scenarios, "jobs": args.jobs}}
+        Path(args.json).write_text(json.dumps(results) + "\n", encoding="utf-8")
+    return 0
 
 
 def run_perf(args: argparse.Namespace) -> int:

@@ -1,0 +1,355 @@
+"""``sar-uav bench search``: team searches of the paper's worlds, connectivity-aware against blind (no ROS).
+
+For one scenario and seed k (the world and radio map of ``bench_paper.seed_world``: seed 0 is
+the shipped scenario) and a team of N UAVs (all taking off at the world's take-off cell):
+
+* ``aware``: ``plan_search`` with the link-loss rule (lane order, crossing direction and
+  excursions into holes planned so that no outage stretch exceeds the timeout); each leg between
+  waypoints is the shortest path unless that path stays in outage longer than the timeout, then
+  the path through the fewest outage cells (``reference_paths.min_outage_path``): a stand-in for
+  the agents, which are flown by ``sar-uav search`` over DDS;
+* ``blind``: the same division and pattern without the rule (``respect_outage=False``), every
+  leg the shortest path (A*).
+
+The flights are stepped in lock-step, one cell move per UAV per step (10 m at 15 m/s), through
+the very mission monitor the ``search_planner`` node runs (``sar_search.search_mission``):
+coverage from the flown cells, gap waypoints, the target (a seeded searchable column) detected
+and its report carried to the operator over the link (the radio map's SNR, or SINR in a network,
+of each cell entered), outage stretches and failsafe events. ``lost`` runs drop one UAV of the
+team when 30 % of the searchable columns are seen; the others share its columns.
+
+Every run lists each UAV's track, so coverage can be re-derived from the JSON alone.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import statistics
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from sar_core.errors import ConfigError
+from sar_core.grid import Cell
+from sar_core.link_quality import LinkQualityMap, link_quality_map
+from sar_core.radio_map import compute_radio_map
+from sar_core.reference_paths import min_outage_path, shortest_path
+from sar_core.scenario import load_scenario
+from sar_core.world import World
+from sar_search.notification import place_target
+from sar_search.plan import SearchPlan, SensorConfig, UavSpec, plan_search, seen_columns
+from sar_search.search_config import SearchConfig
+from sar_search.search_mission import SearchMission, UavState
+
+from sar_tools.bench_paper import PAPER_SCENARIOS, seed_world
+
+METHODS = ("aware", "blind")
+TEAMS = (1, 2, 3)
+# The team that loses a UAV, the UAV it loses (team order), and the share seen when it does.
+LOST_TEAM, LOST_UAV, LOST_AT_SHARE = 3, 1, 0.30
+NS_PER_S = 1_000_000_000
+TARGET_STREAM = 14          # first word of the target draw's seed sequence: a stream of its own
+
+
+@dataclass(frozen=True)
+class BenchCase:
+    """One run: a scenario, a seed, a team size, a method, and whether a UAV is lost."""
+
+    scenario: str
+    seed: int
+    uavs: int
+    method: str
+    lose: bool = False
+
+
+def cases(scenarios: Sequence[str], seeds: int, teams: Sequence[int] = TEAMS) -> list[BenchCase]:
+    """Every (scenario, seed, N, method), and the aware lost-UAV run of the largest team."""
+    out = []
+    for scenario in scenarios:
+        for seed in range(seeds):
+            out += [BenchCase(scenario, seed, n, method) for n in teams for method in METHODS]
+            if LOST_TEAM in teams:
+                out.append(BenchCase(scenario, seed, LOST_TEAM, "aware", lose=True))
+    return out
+
+
+class SeenCache:
+    """``seen_columns`` of single cells, kept as flat column indices: a world's runs revisit cells."""
+
+    def __init__(self, world: World, sensor: SensorConfig) -> None:
+        self.world, self.sensor = world, sensor
+        self._flat: dict[Cell, npt.NDArray[np.int64]] = {}
+        self._shape = world.grid.shape[:2]
+
+    def __call__(self, cell: Cell) -> npt.NDArray[np.bool_]:
+        flat = self._flat.get(cell)
+        if flat is None:
+            flat = np.flatnonzero(seen_columns(self.world, self.sensor, [cell]))
+            self._flat[cell] = flat
+        mask = np.zeros(self._shape, dtype=bool)
+        mask.ravel()[flat] = True
+        return mask
+
+
+def aware_leg(
+    world: World, outage: npt.NDArray[np.bool_], max_outage_steps: int
+) -> Callable[[Cell, Cell], Any]:
+    """The aware leg: A*, unless it stays in outage more than ``max_outage_steps`` moves in a row."""
+    def leg(start: Cell, goal: Cell) -> list[Cell] | None:
+        path = shortest_path(world.occupied, start, goal)
+        if path is not None and _longest_run(path, outage) > max_outage_steps:
+            return min_outage_path(world.occupied, outage, start, goal) or path
+        return path
+    return leg
+
+
+def blind_leg(world: World) -> Callable[[Cell, Cell], Any]:
+    return lambda start, goal: shortest_path(world.occupied, start, goal)
+
+
+def _longest_run(path: Sequence[Cell], outage: npt.NDArray[np.bool_]) -> int:
+    longest = run = 0
+    for cell in path[1:]:
+        run = run + 1 if outage[cell] else 0
+        longest = max(longest, run)
+    return longest
+
+
+def fly(
+    world: World, link_map: LinkQualityMap, plan: SearchPlan, config: SearchConfig,
+    leg: Callable[[Cell, Cell], list[Cell] | None], target: tuple[int, int], seen_of: SeenCache,
+    lose: tuple[int, float] | None = None,
+) -> tuple[dict[str, Any], float | None]:
+    """Fly ``plan`` step by step through a ``SearchMission``; its final progress (tracks included)
+    and the flight time (s) at which a UAV was lost (None: none was)."""
+    namespaces = [f"/uav{n + 1}" for n in range(len(plan.waypoints))]
+    mission = SearchMission(
+        world, config.sensor, namespaces, outage_threshold_db=link_map.threshold_db,
+        link_loss_timeout_s=config.link_loss_timeout_s, speed_mps=config.speed_mps,
+        endurance_s=config.endurance_s, reserve_s=config.reserve_s, max_gap_rounds=config.max_gap_rounds,
+        silence_timeout_s=math.inf, target_column=target, seen_of=seen_of,
+    )
+    grid = world.grid
+    step_ns = round(grid.cell_size_m / config.speed_mps * NS_PER_S)
+    quality = link_map.value_db
+    here = [tuple(int(v) for v in world.takeoff_cell)] * len(namespaces)
+    paths: list[list[Cell]] = [[] for _ in namespaces]
+
+    def report(u: int, t_ns: int) -> None:
+        mission.pose(u, t_ns, grid.cell_center_m(here[u]), 0.0)
+        mission.link(u, t_ns, float(quality[here[u]]))
+
+    def take(u: int, goal: Cell | None) -> None:
+        """Plan the legs to UAV ``u``'s next waypoints until one needs a move (or none is left)."""
+        while goal is not None:
+            path = leg(here[u], goal)
+            if path is not None and len(path) > 1:
+                paths[u] = list(path[1:])
+                return
+            state = "arrived" if path is not None else "stuck"
+            goal = mission.arbiter_status(u, {"state": state, "goal": json.dumps(list(goal))}, 0.0)
+        paths[u] = []
+
+    for u in range(len(namespaces)):
+        report(u, 0)
+    for u, goal in mission.start(plan, 0).items():
+        take(u, goal)
+    lost_at_s = None
+    step = 0
+    max_steps = int(config.endurance_s / (step_ns / NS_PER_S)) + 1
+    while step < max_steps and not _over(mission):
+        step += 1
+        t_ns = step * step_ns
+        for u, uav in enumerate(mission.uavs):
+            if uav.state is not UavState.FLYING or not paths[u]:
+                continue
+            here[u] = paths[u].pop(0)
+            report(u, t_ns)
+            if not paths[u] and uav.state is UavState.FLYING and uav.goal is not None:
+                arrived = {"state": "arrived", "goal": json.dumps(list(uav.goal))}
+                take(u, mission.arbiter_status(u, arrived, 0.0))
+        if lose is not None and lost_at_s is None and \
+                mission.seen_cells >= lose[1] * mission.searchable_cells:
+            lost_at_s = t_ns / NS_PER_S
+            paths[lose[0]] = []
+            for u, goal in mission.drop([lose[0]]).items():
+                take(u, goal)
+    return mission.progress(tracks=True), lost_at_s
+
+
+def _over(mission: SearchMission) -> bool:
+    pending = mission.target is not None and mission.target.pending
+    return mission.finished or (mission.complete and not pending)
+
+
+def run_world(scenario_name: str, seed: int, world_cases: Sequence[BenchCase]) -> list[dict[str, Any]]:
+    """Every case of one (scenario, seed): one world, radio map and seen-cache for all of them."""
+    scenario = load_scenario(scenario_name)
+    world, radio = seed_world(scenario, seed)
+    link_map = link_quality_map(world, radio, compute_radio_map(world, radio))
+    config = SearchConfig()
+    seen_of = SeenCache(world, config.sensor)
+    c = world.config
+    area = [(0.0, 0.0), (c.size_x_m, 0.0), (c.size_x_m, c.size_y_m), (0.0, c.size_y_m)]
+    takeoff = tuple(float(v) for v in world.grid.cell_center_m(world.takeoff_cell)[:2])
+    outage = link_map.outage_mask() & ~world.occupied
+    max_steps = int(config.link_loss_timeout_s * config.speed_mps / world.grid.cell_size_m)
+    legs = {"aware": aware_leg(world, outage, max_steps), "blind": blind_leg(world)}
+    plans: dict[tuple[int, str], SearchPlan] = {}
+    runs = []
+    target: tuple[int, int] | None = None
+    for case in world_cases:
+        started = time.perf_counter()
+        key = (case.uavs, case.method)
+        if key not in plans:
+            team = [UavSpec(takeoff_xy_m=takeoff, endurance_s=config.endurance_s, reserve_s=config.reserve_s)
+                    for _ in range(case.uavs)]
+            plans[key] = plan_search(
+                world, link_map, area, config.sensor, team, pattern=config.pattern,
+                link_loss_timeout_s=config.link_loss_timeout_s, speed_mps=config.speed_mps,
+                rng=np.random.default_rng(seed), respect_outage=case.method == "aware",
+            )
+        plan = plans[key]
+        if target is None:
+            # One target per world, the same for every team and method.
+            target = place_target(plan.searchable, np.random.default_rng([TARGET_STREAM, seed]))
+        lose = (LOST_UAV, LOST_AT_SHARE) if case.lose else None
+        progress, lost_at_s = fly(world, link_map, plan, config, legs[case.method], target, seen_of, lose)
+        runs.append({
+            "scenario": case.scenario, "seed": case.seed, "uav_count": case.uavs, "method": case.method,
+            "lost_uav": f"/uav{LOST_UAV + 1}" if case.lose else None, "lost_at_s": lost_at_s,
+            "sensor": {"fov_deg": config.sensor.fov_deg, "height_agl_m": config.sensor.height_agl_m,
+                       "overlap": config.sensor.overlap},
+            **progress, "wall_s": round(time.perf_counter() - started, 2),
+        })
+    return runs
+
+
+def run_bench(
+    scenarios: Sequence[str], seeds: int, jobs: int = 1, teams: Sequence[int] = TEAMS,
+    progress: Callable[[list[dict[str, Any]]], None] | None = None,
+) -> list[dict[str, Any]]:
+    """``run_world`` for every scenario and seed 0 .. ``seeds`` - 1, in ``jobs`` processes, in that order."""
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
+        raise ConfigError("--seeds", seeds, "a whole number >= 1")
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ConfigError("--jobs", jobs, "a whole number >= 1")
+    for name in scenarios:
+        load_scenario(name)   # fail early, in this process, on a bad name
+    every = cases(scenarios, seeds, teams)
+    groups = [(s, k, [c for c in every if (c.scenario, c.seed) == (s, k)])
+              for s in scenarios for k in range(seeds)]
+    out: list[dict[str, Any]] = []
+    if jobs == 1:
+        for scenario, seed, group in groups:
+            runs = run_world(scenario, seed, group)
+            out += runs
+            if progress is not None:
+                progress(runs)
+        return out
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        futures = [pool.submit(run_world, s, k, g) for s, k, g in groups]
+        for future in futures:
+            runs = future.result()
+            out += runs
+            if progress is not None:
+                progress(runs)
+    return out
+
+
+# --- the table ---------------------------------------------------------------------------------
+
+
+def _median(values: Sequence[float | None]) -> float | None:
+    present = [v for v in values if v is not None]
+    return statistics.median(present) if present else None
+
+
+def summarize(runs: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One row per (scenario, team, method, lost): medians over seeds, totals over the team."""
+    def kind(run: dict[str, Any]) -> tuple[str, int, str, bool]:
+        return run["scenario"], run["uav_count"], run["method"], run["lost_uav"] is not None
+
+    def order(key: tuple[str, int, str, bool]) -> tuple[Any, ...]:
+        rank = PAPER_SCENARIOS.index(key[0]) if key[0] in PAPER_SCENARIOS else len(PAPER_SCENARIOS)
+        return rank, key[0], key[1], key[3], METHODS.index(key[2])
+
+    keys = sorted({kind(r) for r in runs}, key=order)
+    rows = []
+    for scenario, n, method, lost in keys:
+        group = [r for r in runs if kind(r) == (scenario, n, method, lost)]
+        rows.append({
+            "scenario": scenario, "uavs": n, "method": method + (" (1 lost at 30 %)" if lost else ""),
+            "seeds": len(group),
+            "seen_pct": _median([r["seen_pct"] for r in group]),
+            "min_seen_pct": min(r["seen_pct"] for r in group),
+            "time_to_95pct_s": _median([r["time_to_95pct_s"] for r in group]),
+            "detection_time_s": _median([r["target"]["detection_time_s"] for r in group]),
+            "notification_time_s": _median([r["target"]["notification_time_s"] for r in group]),
+            "failsafe_events": sum(u["failsafe_events"] for r in group for u in r["uavs"]),
+            "longest_outage_s": max(u["longest_outage_s"] for r in group for u in r["uavs"]),
+            "distance_km": _median([sum(u["distance_m"] for u in r["uavs"]) / 1000.0 for r in group]),
+            "crashes": sum(bool(u["crashed"]) for r in group for u in r["uavs"]),
+            "unsearchable": _median([r["unsearchable_without_failsafe"] for r in group]),
+        })
+    return rows
+
+
+def _cell(value: Any, digits: int = 1) -> str:
+    if value is None:
+        return "-"
+    return f"{value:.{digits}f}" if isinstance(value, float) else str(value)
+
+
+def markdown_table(rows: Sequence[dict[str, Any]], command: str) -> str:
+    lines = [
+        "| scenario | UAVs | method | seen % (min) | T95 s | detect s | notify s | failsafes "
+        "| longest outage s | distance km | crashes | unsearchable |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['scenario']} | {r['uavs']} | {r['method']} | {_cell(r['seen_pct'])} "
+            f"({_cell(r['min_seen_pct'])}) | {_cell(r['time_to_95pct_s'], 0)} "
+            f"| {_cell(r['detection_time_s'], 0)} "
+            f"| {_cell(r['notification_time_s'], 0)} | {r['failsafe_events']} "
+            f"| {_cell(r['longest_outage_s'])} | {_cell(r['distance_km'], 2)} | {r['crashes']} "
+            f"| {_cell(r['unsearchable'], 0)} |"
+        )
+    lines.append("")
+    lines.append(f"Medians over seeds; failsafes, crashes summed over the seeds and UAVs; `{command}`.")
+    return "\n".join(lines) + "\n"
+
+
+def targets(rows: Sequence[dict[str, Any]]) -> list[str]:
+    """The issue's targets, each with its measured figure and whether it holds."""
+    lines = []
+
+    def row(scenario: str, n: int, method: str) -> dict[str, Any] | None:
+        return next((r for r in rows if (r["scenario"], r["uavs"], r["method"]) == (scenario, n, method)),
+                    None)
+
+    for scenario in dict.fromkeys(r["scenario"] for r in rows):
+        one, three = row(scenario, 1, "aware"), row(scenario, 3, "aware")
+        if one and three and one["time_to_95pct_s"] and three["time_to_95pct_s"]:
+            ratio = three["time_to_95pct_s"] / one["time_to_95pct_s"]
+            lines.append(f"{scenario}: T95(3 UAVs) / T95(1 UAV) = {ratio:.2f} (target <= 0.40): "
+                         f"{'met' if ratio <= 0.40 else 'NOT met'}")
+        for n in TEAMS:
+            aware, blind = row(scenario, n, "aware"), row(scenario, n, "blind")
+            if not (aware and blind):
+                continue
+            notify = (aware["notification_time_s"] / blind["notification_time_s"]
+                      if aware["notification_time_s"] and blind["notification_time_s"] else None)
+            distance = aware["distance_km"] / blind["distance_km"] if blind["distance_km"] else None
+            lines.append(
+                f"{scenario}, {n} UAV(s): failsafes aware {aware['failsafe_events']} / blind "
+                f"{blind['failsafe_events']}; notify aware/blind {_cell(notify, 2)} (<= 0.5); "
+                f"distance aware/blind {_cell(distance, 2)} (<= 1.2)"
+            )
+    return lines
