@@ -231,3 +231,13 @@ def test_pairer_matches_in_either_order_and_keeps_a_bounded_window() -> None:
 def test_pairer_refuses_a_bad_window(window: object) -> None:
     with pytest.raises(ConfigError, match="window"):
         StampPairer(window)  # type: ignore[arg-type]
+
+
+def test_the_vehicles_failsafe_interrupts_a_flight_once_and_only_a_flight_under_way() -> None:
+    tracker = MissionTracker(small_world(), MissionConfig(), snr_threshold_db=10.0)
+    assert tracker.interrupt("failsafe rtl") is False          # no flight yet
+    tracker.start((3, 0, 0))
+    assert tracker.interrupt("failsafe rtl") is True
+    assert tracker.outcome is Outcome.FAILSAFE and tracker.outcome.final
+    assert tracker.summary()["end_reason"] == "failsafe rtl"
+    assert tracker.interrupt("again") is False and tracker.end_reason == "failsafe rtl"
