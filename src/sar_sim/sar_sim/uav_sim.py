@@ -33,6 +33,7 @@ from enum import Enum
 import numpy as np
 import numpy.typing as npt
 from sar_core.grid import Cell, Grid
+from sar_core.link_failsafe import FAILSAFE_ACTIONS
 from sar_core.motion import M30T_MAX_CLIMB_MPS, M30T_MAX_DESCENT_MPS, MotionConfig, segment_speed_mps
 from sar_core.params import check_fields, spec
 from sar_core.world import World
@@ -86,6 +87,15 @@ class SimConfig:
     interference_db: float = spec(
         0.0, "Channel change: SNR drop inside the interference zone (RSRP unchanged)", "dB",
         min_value=0.0, max_value=200.0,
+    )
+    link_loss_timeout_s: float = spec(
+        5.0, "Link-loss failsafe: the link below its outage threshold longer than this (flight time) "
+        "triggers sim.link_loss_action (ArduPilot FS_GCS_TIMEOUT default)", "s",
+        min_value=0.0, min_exclusive=True, max_value=3600.0,
+    )
+    link_loss_action: str = spec(
+        "rtl", "Link-loss failsafe action: rtl (back to take-off along the flown track), hold (hover "
+        "in place) or none (count the event, keep flying)", choices=FAILSAFE_ACTIONS,
     )
 
     def __post_init__(self) -> None:

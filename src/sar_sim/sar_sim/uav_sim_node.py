@@ -7,6 +7,16 @@ all with the same sim-time stamp, and ``status`` periodically and on every event
 the last accepted ``setpoint``; ``reset`` (std_srvs/Trigger) puts the UAV back at take-off.
 The ``sim.*`` parameters, including the channel change, can be changed at run time.
 
+In a network (``radio.sites_file``) ``link`` also carries the serving sector's ``sinr_db`` and
+``serving_cell``, from A3 handover over the measured RSRP of every sector (``sar_sim.network_link``);
+handovers and ping-pongs are counted per flight in ``status``. The link-loss failsafe
+(``sar_core.link_failsafe``) watches the outage quantity (SINR in a network, else SNR) from the
+first accepted setpoint on: below its threshold longer than ``sim.link_loss_timeout_s`` it triggers
+``sim.link_loss_action`` (``rtl``: back to take-off along the accepted setpoints in reverse;
+``hold``: stop; ``none``: only counted), reported in ``status`` (``failsafe``, ``failsafe_events``,
+``longest_outage_s``). While an action is engaged, setpoints are ignored (counted as
+``setpoints_ignored_failsafe``), as an autopilot out of GUIDED ignores them, until ``reset``.
+
 A setpoint is refused (a logged warning, counted in ``status``) when it is not in ``map``, not
 finite or outside the region, after a crash, or when it is stamped older than the last
 accepted one (stale: a reordered or replayed command); the same setpoint again (same stamp
@@ -30,6 +40,9 @@ from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sar_core.errors import ConfigError
+from sar_core.link_failsafe import FailsafeAction, LinkLossFailsafe, ReturnRoute
+from sar_core.link_quality import outage_threshold_db, quality_name, uses_network
+from sar_core.network_map import compute_network_map
 from sar_core.radio_map import RadioConfig, measure
 from sar_core.world import WorldConfig, build_world
 from sar_ros.encoding import (
@@ -50,6 +63,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from sar_ros import topics
+from sar_sim.network_link import NetworkLink
 from sar_sim.uav_sim import PREFIX, SimConfig, UavSim, UavState, apply_channel_change
 
 
@@ -71,8 +85,16 @@ class UavSimNode(Node):
         ])
         config = self.params.get(SimConfig)
         world = build_world(self.params.get(WorldConfig))
-        self.radio_map = shared_radio_map(self, world, self.params.get(RadioConfig))
+        radio = self.params.get(RadioConfig)
+        self.radio_map = shared_radio_map(self, world, radio)
+        self.network_link = NetworkLink(compute_network_map(world, radio)) if uses_network(radio) else None
+        self.link_quantity = quality_name(radio)
+        self.outage_threshold_db = outage_threshold_db(radio)
         self.sim = UavSim(world, config)
+        self.failsafe = LinkLossFailsafe(config.link_loss_timeout_s, FailsafeAction(config.link_loss_action))
+        self.return_route = ReturnRoute(tuple(float(v) for v in self.sim.takeoff_m))  # type: ignore[arg-type]
+        self.setpoints_ignored_failsafe = 0
+        self._serving_cell = -1
         self.rng = np.random.default_rng(config.seed)
         self.setpoints_accepted = 0
         self.setpoints_refused = 0
@@ -113,10 +135,9 @@ class UavSimNode(Node):
         position = self.sim.position_m
         self.pose_pub.publish(encode_pose(stamp, position))
         self.odom_pub.publish(encode_odometry(stamp, position, self.sim.velocity_mps))
-        snr_db, rsrp_dbm = self._measure_link(position)
-        # Inside a solid cell (after a crash) the radio model has no value: no link sample.
-        if math.isfinite(snr_db) and math.isfinite(rsrp_dbm):
-            self.link_pub.publish(encode_link(stamp, snr_db, rsrp_dbm))
+        quality_db = self._publish_link(stamp, position)
+        if self._watch_link(quality_db):
+            self._publish_status()
         if result.crashed_now:
             self.get_logger().error(
                 f"crash: entered occupied cell {self.sim.crash_cell} at {_rounded(position)} m"
@@ -135,6 +156,11 @@ class UavSimNode(Node):
             reason = str(ConfigError(
                 "header.stamp", stamp_ns / 1e9, f"not older than the last accepted setpoint ({last_s:.9g} s)"
             ))
+        if reason is None and self.failsafe.engaged is not None:
+            # The autopilot left the mission (RTL/hold): the planner's setpoints no longer apply.
+            self.setpoints_ignored_failsafe += 1
+            self.get_logger().debug(f"setpoint ignored: failsafe {self.failsafe.engaged.value} engaged")
+            return
         if reason is not None:
             self.setpoints_refused += 1
             self.last_refusal = reason
@@ -148,11 +174,17 @@ class UavSimNode(Node):
             return
         self._last_setpoint = setpoint
         self.setpoints_accepted += 1
+        self.return_route.record(setpoint[1])
         self.sim.set_setpoint(position_of(msg))
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self.sim.reset()
         self._last_setpoint = None
+        self.failsafe.reset()
+        self.return_route.clear()
+        self.setpoints_ignored_failsafe = 0
+        if self.network_link is not None:
+            self.network_link.reset()
         self.get_logger().info(f"reset: back at take-off cell {self.sim.world.takeoff_cell}")
         self._publish_status()
         response.success = True
@@ -163,6 +195,8 @@ class UavSimNode(Node):
         if config.seed != self.sim.config.seed:
             self.rng = np.random.default_rng(config.seed)
         self.sim.config = config
+        self.failsafe.timeout_s = config.link_loss_timeout_s
+        self.failsafe.action = FailsafeAction(config.link_loss_action)
         self._set_clock_publisher(config.publish_clock)
         self.timer.timer_period_ns = round(config.wall_period_s * 1e9)
         self._wall_mark = (time.monotonic(), self.sim.now_ns)
@@ -178,12 +212,56 @@ class UavSimNode(Node):
             self.destroy_publisher(self.clock_pub)
             self.clock_pub = None
 
-    def _measure_link(self, position: np.ndarray) -> tuple[float, float]:
-        snr_db, rsrp_dbm = measure(self.radio_map, position, self.rng)
-        changed_snr, changed_rsrp = apply_channel_change(
-            snr_db, rsrp_dbm, position, self.sim.config.channel_change
+    def _publish_link(self, stamp: object, position: np.ndarray) -> float:
+        """Measure and publish ``link``; return the outage quantity (NaN: no sample, solid cell)."""
+        change = self.sim.config.channel_change
+        if self.network_link is None:
+            snr_db, rsrp_dbm = measure(self.radio_map, position, self.rng)
+            changed_snr, changed_rsrp = apply_channel_change(snr_db, rsrp_dbm, position, change)
+            snr_db, rsrp_dbm = float(changed_snr), float(changed_rsrp)
+            # Inside a solid cell (after a crash) the radio model has no value: no link sample.
+            if not (math.isfinite(snr_db) and math.isfinite(rsrp_dbm)):
+                return math.nan
+            self.link_pub.publish(encode_link(stamp, snr_db, rsrp_dbm))
+            return snr_db
+        sample = self.network_link.measure(self.sim.now_ns / 1e9, position, self.rng)
+        if sample is None:
+            return math.nan
+        changed_snr, changed_rsrp = apply_channel_change(sample.snr_db, sample.rsrp_dbm, position, change)
+        # The channel change acts on the serving link: SINR drops by as much as the SNR.
+        sinr_db = sample.sinr_db + float(changed_snr) - sample.snr_db
+        self._serving_cell = sample.serving_cell
+        self.link_pub.publish(
+            encode_link(stamp, float(changed_snr), float(changed_rsrp), sinr_db, sample.serving_cell)
         )
-        return float(changed_snr), float(changed_rsrp)
+        return sinr_db
+
+    def _watch_link(self, quality_db: float) -> bool:
+        """Feed the failsafe timer one tick of flight; fly its action. True when the status changed."""
+        if self._last_setpoint is None or self.sim.state is UavState.CRASHED or math.isnan(quality_db):
+            return False
+        dt_s = self.sim.config.step_ns / 1e9
+        engaged_before = self.failsafe.engaged
+        if self.failsafe.step(dt_s, quality_db < self.outage_threshold_db):
+            action = self.failsafe.action.value
+            self.get_logger().warning(
+                f"link-loss failsafe: {self.link_quantity} below {self.outage_threshold_db:g} dB for "
+                f"{self.failsafe.outage_s:.2f} s (> {self.failsafe.timeout_s:g} s); action {action}"
+            )
+            if engaged_before is None and self.failsafe.engaged is FailsafeAction.RTL:
+                self.return_route.engage()
+                self._fly_return()
+            elif engaged_before is None and self.failsafe.engaged is FailsafeAction.HOLD:
+                self.sim.set_setpoint(self.sim.position_m)
+            return True
+        if self.failsafe.engaged is FailsafeAction.RTL and self.sim.state is UavState.IDLE:
+            self._fly_return()
+        return False
+
+    def _fly_return(self) -> None:
+        point = self.return_route.next_setpoint()
+        if point is not None:
+            self.sim.set_setpoint(point)
 
     def _real_time_factor(self) -> float:
         """Sim seconds per wall second since the last status (or config change)."""
@@ -216,8 +294,22 @@ class UavSimNode(Node):
             "interference_db": change.interference_db,
             "speed_factor": config.speed_factor,
             "real_time_factor": self._real_time_factor(),
+            "link_quantity": self.link_quantity,
+            "outage_threshold_db": self.outage_threshold_db,
+            "serving_cell": self._serving_cell,
+            "handovers": self.network_link.handover.handovers if self.network_link else 0,
+            "ping_pongs": self.network_link.handover.ping_pongs if self.network_link else 0,
+            "link_outage_s": round(self.failsafe.outage_s, 3),
+            "longest_outage_s": round(self.failsafe.longest_outage_s, 3),
+            "failsafe_events": self.failsafe.events,
+            "failsafe": self.failsafe.engaged.value if self.failsafe.engaged is not None else "",
+            "link_loss_action": config.link_loss_action,
+            "link_loss_timeout_s": config.link_loss_timeout_s,
+            "setpoints_ignored_failsafe": self.setpoints_ignored_failsafe,
         }
         level = DiagnosticStatus.ERROR if sim.state is UavState.CRASHED else DiagnosticStatus.OK
+        if level == DiagnosticStatus.OK and self.failsafe.engaged is not None:
+            level = DiagnosticStatus.WARN
         self.status_pub.publish(
             encode_status(ns_to_stamp(sim.now_ns), self.get_name(), values, level, sim.state.value)
         )
