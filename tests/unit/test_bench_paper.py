@@ -97,6 +97,34 @@ def test_min_outage_enters_no_more_outage_than_any_arrived_flight_to_the_same_de
                     assert len(f["cells"]) >= shortest[goal], (method, goal)
 
 
+def longest_run(flight: dict[str, Any], threshold_db: float) -> int:
+    best = run = 0
+    for v in flight["snr_db"][1:]:
+        run = run + 1 if v is not None and v < threshold_db else 0
+        best = max(best, run)
+    return best
+
+
+def test_min_longest_outage_has_the_shortest_longest_outage_of_any_flight_and_the_failsafe_figures(
+    run: dict[str, Any],
+) -> None:
+    data = run["json"]
+    for scenario in data["scenarios"]:
+        threshold = scenario["snr_threshold_db"]
+        best = {tuple(f["destination_cell"]): longest_run(f, threshold)
+                for f in flights_by(data, scenario["name"], "min_longest_outage")}
+        for method in METHODS:
+            for f in flights_by(data, scenario["name"], method):
+                if f["outcome"] == "arrived":
+                    assert longest_run(f, threshold) >= best[tuple(f["destination_cell"])], method
+        methods = scenario["methods"]
+        for method, m in methods.items():
+            assert 0.0 <= m["failsafe_flight_pct"] <= 100.0 and m["handovers_mean"] >= 0.0, method
+        reference = methods["min_longest_outage"]
+        assert reference["longest_outage_s_mean"] <= methods["astar"]["longest_outage_s_mean"]
+        assert reference["failsafe_flight_pct"] <= methods["min_outage"]["failsafe_flight_pct"]
+
+
 def test_flight_records_are_physical(run: dict[str, Any]) -> None:
     data = run["json"]
     for scenario in data["scenarios"]:
@@ -110,7 +138,7 @@ def test_flight_records_are_physical(run: dict[str, Any]) -> None:
         assert f["outcome"] in ("arrived", "crashed", "timed_out", "looping")
         if f["outcome"] == "arrived":
             assert f["cells"][-1] == f["destination_cell"]
-        if f["method"] in ("astar", "min_outage"):
+        if f["method"] in ("astar", "min_outage", "min_longest_outage"):
             assert f["outcome"] == "arrived" and np.all(moves == 1)
 
 

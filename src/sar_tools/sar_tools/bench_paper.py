@@ -21,13 +21,22 @@ For one scenario and one seed k (``run_seed``):
      safe arbiter and the node's guard, with the node's step cap and revisit window
      (``mission.*``);
    * ``astar``: the shortest path (``reference_paths.shortest_path``);
-   * ``min_outage``: the fewest outage cells, then the shortest (``min_outage_path``).
+   * ``min_outage``: the fewest outage cells, then the shortest (``min_outage_path``);
+   * ``min_longest_outage``: the shortest longest run of consecutive outage cells, then the
+     shortest (``sar_core.longest_outage_path``): the fewest link-loss failsafes possible.
 
    Both references and the strategic rewards take the scenario's move costs (``sim.max_speed_mps``,
    ``max_climb_mps``, ``max_descent_mps``; ``sar_core.motion``): the paper scenarios give the
    paper's uniform 15 m/s, so their tables are those of length-based costs.
 
    The agents' training seeds are their configured seeds + k.
+
+Outage is the scenario's (``sar_core.link_quality``): SNR below ``radio.snr_threshold_db`` for
+the paper's single site, SINR below ``radio.sinr_threshold_db`` in a network (``radio.sites_file``,
+whose SINR map is then also what the default coverage agent is trained on). Each flight is
+also scored for the link-loss failsafe (one move of ``world.cell_size_m / sim.max_speed_mps``
+per entered cell against ``sim.link_loss_timeout_s``; counted, not flown) and for A3 handovers
+(``bench_metrics``).
 
 Everything here is pure (no ROS) and deterministic for a given scenario, seed and budget.
 ``run_bench`` runs the (scenario, seed) pairs, in parallel processes when ``jobs`` > 1.
@@ -50,6 +59,9 @@ from sar_arbiter.decision import ArbiterConfig
 from sar_arbiter.mission_tracker import MissionConfig
 from sar_core.errors import ConfigError
 from sar_core.grid import Cell
+from sar_core.handover import run_handover
+from sar_core.link_quality import LinkQualityMap, link_quality_map
+from sar_core.longest_outage_path import min_longest_outage_path
 from sar_core.motion import motion_from_flat
 from sar_core.radio_map import RadioConfig, compute_radio_map
 from sar_core.reachability import reachable_mask, sample_destinations
@@ -62,12 +74,14 @@ from sar_coverage.coverage_agent import CoverageAgent, CoverageConfig
 from sar_coverage.radio_map_estimate import PREFIX as ESTIMATE_PREFIX
 from sar_coverage.radio_map_estimate import RadioEstimateConfig
 from sar_planner.strategic_agent import StrategicAgent, StrategicConfig
+from sar_sim.uav_sim import PREFIX as SIM_PREFIX
+from sar_sim.uav_sim import SimConfig
 
 from sar_tools.bench_metrics import ScoredFlight, flight_metrics, summarize
 from sar_tools.cmd_train import agent_config
 
 PAPER_SCENARIOS = ("900mhz-5pct", "1800mhz-15pct", "2100mhz-30pct")
-METHODS = ("paper", "default", "astar", "min_outage")
+METHODS = ("paper", "default", "astar", "min_outage", "min_longest_outage")
 AGENT_METHODS = ("paper", "default")
 PAPER_RADIO_MODEL = "cost231-hata-clamped"
 # First word of the seed sequence of the destination draw, so that it is a stream of its own.
@@ -149,6 +163,8 @@ class SeedRun:
     flights: list[BenchFlight]
     timings_s: dict[str, float]
     maps: SeedMaps | None = None
+    step_s: float | None = None       # flight time of one move (the failsafe's sample)
+    timeout_s: float = 5.0            # sim.link_loss_timeout_s
 
     def of(self, method: str) -> list[BenchFlight]:
         return [f for f in self.flights if f.method == method]
@@ -171,8 +187,9 @@ def seed_world(scenario: Scenario, seed: int) -> tuple[World, RadioConfig]:
     return world, dataclasses.replace(radio, seed=radio.seed + seed)
 
 
-def _setup(method: str, scenario: Scenario, world: World, radio_map: Any, seed: int,
-           budget: TrainingBudget) -> tuple[MethodSetup, float]:
+def _setup(method: str, scenario: Scenario, world: World, belief: tuple[npt.NDArray[np.float32], float],
+           seed: int, budget: TrainingBudget) -> tuple[MethodSetup, float]:
+    """The agents of ``method``; the coverage agent predicts ``belief`` (per-cell dB, threshold dB)."""
     paper = method == "paper"
     strategic = agent_config(scenario, StrategicConfig, StrategicConfig.PREFIX, paper)
     strategic = budget.apply(dataclasses.replace(strategic, seed=strategic.seed + seed),
@@ -185,7 +202,9 @@ def _setup(method: str, scenario: Scenario, world: World, radio_map: Any, seed: 
         arbiter = dataclasses.replace(arbiter, mode="paper")
     estimate = scenario.section(RadioEstimateConfig, ESTIMATE_PREFIX)
     t0 = time.perf_counter()
-    coverage_agent = CoverageAgent.from_world(world, radio_map, coverage, estimate)
+    coverage_agent = CoverageAgent(
+        world.occupied, world.takeoff_cell, belief[0], belief[1], coverage, estimate, world.grid.cell_size_m
+    )
     coverage_agent.train()
     motion = motion_from_flat(scenario.flat)
     setup = MethodSetup(
@@ -209,9 +228,12 @@ def run_seed(scenario_name: str, seed: int, settings: BenchSettings) -> SeedRun:
     world, radio = seed_world(scenario, seed)
     truth = compute_radio_map(world, radio)
     paper_map = compute_radio_map(world, dataclasses.replace(radio, model=PAPER_RADIO_MODEL))
-    threshold = radio.snr_threshold_db
+    quality = link_quality_map(world, radio, truth)   # the single site's SNR, or the network's SINR
+    threshold = quality.threshold_db
     with np.errstate(invalid="ignore"):
-        outage = ~(truth.snr_db >= threshold) & ~world.occupied
+        outage = ~(quality.value_db >= threshold) & ~world.occupied
+    sim = scenario.section(SimConfig, SIM_PREFIX)
+    step_s = world.grid.cell_size_m / sim.max_speed_mps
     timings["world_and_radio"] = time.perf_counter() - t0
     if settings.export_dir is not None:
         settings.export_dir.mkdir(parents=True, exist_ok=True)
@@ -222,8 +244,10 @@ def run_seed(scenario_name: str, seed: int, settings: BenchSettings) -> SeedRun:
     setups: dict[str, MethodSetup] = {}
     timings["coverage_training"] = 0.0
     for method in AGENT_METHODS:
-        belief_map = paper_map if method == "paper" else truth
-        setups[method], spent = _setup(method, scenario, world, belief_map, seed, settings.budget)
+        # The paper's agent believes its own model's SNR; the default one the scenario's truth.
+        belief = (paper_map.snr_db, paper_map.config.snr_threshold_db) if method == "paper" else (
+            quality.value_db, threshold)
+        setups[method], spent = _setup(method, scenario, world, belief, seed, settings.budget)
         timings["coverage_training"] += spent
 
     reachable = reachable_mask(world, setups["default"].strategic.config.connectivity)
@@ -236,8 +260,9 @@ def run_seed(scenario_name: str, seed: int, settings: BenchSettings) -> SeedRun:
 
     def add(method: str, goal: Cell, record: FlightRecord, astar: FlightRecord, coverage_moves: int = 0,
             ) -> None:
-        scored = ScoredFlight(record, astar.path_length_m, astar.steps, coverage_moves)
-        own = sum(1 for c in record.cells[1:] if paper_map.snr_db[c] < threshold)
+        handovers = _handovers(quality, record.cells, step_s, radio)
+        scored = ScoredFlight(record, astar.path_length_m, astar.steps, coverage_moves, handovers)
+        own = sum(1 for c in record.cells[1:] if paper_map.snr_db[c] < radio.snr_threshold_db)
         flights.append(BenchFlight(scenario.name, seed, method, goal, scored, own))
 
     for goal in goals:
@@ -246,9 +271,12 @@ def run_seed(scenario_name: str, seed: int, settings: BenchSettings) -> SeedRun:
         outage_cells = min_outage_path(world.occupied, outage, world.takeoff_cell, goal, motion=motion)
         if astar_cells is None or outage_cells is None:
             raise ConfigError("destination", goal, "a cell reachable from take-off")
-        astar = _path_record(astar_cells, truth.snr_db, cell_size_m)
+        longest = min_longest_outage_path(world.occupied, outage, world.takeoff_cell, goal)
+        assert longest is not None  # min_outage_path reached the goal
+        astar = _path_record(astar_cells, quality.value_db, cell_size_m)
         add("astar", goal, astar, astar)
-        add("min_outage", goal, _path_record(outage_cells, truth.snr_db, cell_size_m), astar)
+        add("min_outage", goal, _path_record(outage_cells, quality.value_db, cell_size_m), astar)
+        add("min_longest_outage", goal, _path_record(longest.cells, quality.value_db, cell_size_m), astar)
         timings["reference_paths"] += time.perf_counter() - t
         for method in AGENT_METHODS:
             setup = setups[method]
@@ -262,7 +290,7 @@ def run_seed(scenario_name: str, seed: int, settings: BenchSettings) -> SeedRun:
             t = time.perf_counter()
             flight = combined_rollout(
                 q, setup.coverage.q_table, world.occupied, world.takeoff_cell, goal, setup.arbiter,
-                mission.max_steps, snr_db=truth.snr_db, revisit_window_steps=mission.revisit_window_steps,
+                mission.max_steps, snr_db=quality.value_db, revisit_window_steps=mission.revisit_window_steps,
                 guard=setup.guard, cell_size_m=cell_size_m,
             )
             timings["flights"] += time.perf_counter() - t
@@ -273,7 +301,14 @@ def run_seed(scenario_name: str, seed: int, settings: BenchSettings) -> SeedRun:
     timings["cpu"] = time.process_time() - cpu0
     maps = SeedMaps(world.occupied, truth.snr_db) if settings.keep_maps and seed == 0 else None
     return SeedRun(scenario.name, seed, radio.f_mhz, scenario.world.obstacle_density, threshold, flights,
-                   timings, maps)
+                   timings, maps, step_s, sim.link_loss_timeout_s)
+
+
+def _handovers(quality: LinkQualityMap, cells: Sequence[Cell], step_s: float, radio: RadioConfig) -> int:
+    """A3 handovers of a flight: one sample of every sector's RSRP per entered cell, one move apart."""
+    rsrp = quality.sector_rsrp_dbm(np.asarray(cells))
+    times = np.arange(len(cells)) * step_s
+    return run_handover(times, rsrp, radio.a3_offset_db, radio.time_to_trigger_s).handovers
 
 
 def run_bench(
@@ -324,7 +359,8 @@ def results_json(runs: Sequence[SeedRun], paths: bool = False) -> dict[str, Any]
             "snr_threshold_db": mine[0].snr_threshold_db, "seeds": [r.seed for r in mine], "methods": {},
         }
         for method in METHODS:
-            per_seed = [flight_metrics([f.scored for f in r.of(method)], r.snr_threshold_db) for r in mine]
+            per_seed = [flight_metrics([f.scored for f in r.of(method)], r.snr_threshold_db, r.step_s,
+                                       r.timeout_s) for r in mine]
             total = sum(len(r.of(method)) for r in mine)
             entry["methods"][method] = summarize(per_seed, total)
         own = []
