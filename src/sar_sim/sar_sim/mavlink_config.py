@@ -154,7 +154,7 @@ class MavlinkConfig:
     )
     takeoff_altitude_m: float = spec(
         0.0,
-        "Take-off (mission) altitude above the autopilot's local origin; "
+        "Take-off (mission) altitude above the autopilot's local origin (global frame: above home); "
         "0 = the centre of the world's take-off cell",
         "m",
         min_value=0.0,
@@ -178,7 +178,8 @@ class MavlinkConfig:
     )
     setpoint_rate_hz: float = spec(
         10.0,
-        "Rate of the SET_POSITION_TARGET_LOCAL_NED stream (PX4 needs more than 2 Hz)",
+        "Rate of the setpoint stream, SET_POSITION_TARGET_LOCAL_NED or _GLOBAL_INT "
+        "(PX4 needs more than 2 Hz)",
         "Hz",
         min_value=2.0,
         min_exclusive=True,
