@@ -44,6 +44,7 @@ from sar_sim.mavlink_messages import (
 from sar_sim.mavlink_protocol import BridgeState, FlightError, FlightProtocol, GlobalPositionEvent
 from test_mavlink_emulator import acks, command, on_wire
 from test_mavlink_protocol import Loop, bridge_config
+from test_mavlink_protocol import on_wire as protocol_on_wire
 
 ORIGIN = GeoOrigin(36.5, -84.3, 300.0)
 # The take-off point 5 km from the world origin, on ground 40 m above z = 0.
@@ -299,3 +300,15 @@ def test_emulator_scenario_option_puts_home_where_the_bridge_expects_it(tmp_path
     assert (home.lat_deg, home.lon_deg) == pytest.approx((float(lat), float(lon)), abs=1e-12)
     with pytest.raises(ConfigError, match="--scenario: got .*plain.yaml'; accepted: a scenario whose world"):
         config_from_args(build_parser().parse_args(["--scenario", str(plain)]))
+
+
+def test_a_home_moved_far_in_flight_fails_the_flight_and_leaves_the_vehicle_holding() -> None:
+    loop = GlobalLoop("px4", home_at())
+    loop.run_until(loop.state_is(BridgeState.READY), 15.0)
+    moved = home_at(east_m=30.0)  # as an autopilot re-homed at a wrong GPS fix would report
+    loop.protocol.handle(protocol_on_wire(mavlink.MAVLink_home_position_message(
+        round(moved.lat_deg * 1e7), round(moved.lon_deg * 1e7), round(moved.alt_amsl_m * 1000),
+        0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0)), loop.now_s)
+    loop.run_until(loop.state_is(BridgeState.FAILED), 10.0)
+    assert "HOME_POSITION refused: home (" in loop.protocol.last_error
+    assert loop.emulator.mode == "AUTO.LOITER" and loop.emulator.counters.offboard_losses == 0
