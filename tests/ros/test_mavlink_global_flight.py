@@ -53,6 +53,7 @@ def test_a_mission_flies_in_global_frames_through_the_bridge(tmp_path: Path) -> 
             counters, mode = vehicle.counters, vehicle.mode
     assert result.returncode == 0, result.stdout + result.stderr
     assert report["arrived"] and report["crashes"] == 0
+    assert report["vehicle"]["frame"] == "global" and "global frame" in result.stdout
     flown = [step["cell"] for step in report["flown"]]
     assert flown[0] == list(world.takeoff_cell) and flown[-1] == list(goal_cell)
     # Every setpoint the vehicle obeyed was global, and the bridge asked for the home.

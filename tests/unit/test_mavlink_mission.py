@@ -68,18 +68,20 @@ def test_the_report_says_which_vehicle_and_link_flew() -> None:
         "link_source": "autopilot RADIO_STATUS",
         "state": "following",
         "last_error": "",
+        "frame": "global",
     }
     vehicle = vehicle_report("udpin:127.0.0.1:14550", status)
     assert vehicle == {
         "kind": "mavlink",
         "connection": "udpin:127.0.0.1:14550",
         "autopilot": "px4",
+        "frame": "global",
         "link_source": "autopilot RADIO_STATUS",
         "bridge_state": "following",
         "bridge_error": "",
     }
     assert vehicle_line(vehicle) == (
-        "  vehicle        px4 via mavlink_bridge on udpin:127.0.0.1:14550 (bridge following); "
+        "  vehicle        px4 via mavlink_bridge on udpin:127.0.0.1:14550 (bridge following, global frame); "
         "link: autopilot RADIO_STATUS"
     )
     simulated_vehicle = vehicle_report(None, {})

@@ -58,6 +58,7 @@ def vehicle_report(connection: str | None, vehicle_status: Mapping[str, str]) ->
         "kind": "mavlink",
         "connection": connection,
         "autopilot": vehicle_status.get("autopilot", ""),
+        "frame": vehicle_status.get("frame", ""),
         "link_source": vehicle_status.get("link_source", ""),
         "bridge_state": vehicle_status.get("state", ""),
         "bridge_error": vehicle_status.get("last_error", ""),
@@ -69,5 +70,6 @@ def vehicle_line(vehicle: Mapping[str, Any]) -> str:
     if vehicle["kind"] == "simulator":
         return f"  vehicle        uav_sim; link: {vehicle['link_source']}"
     autopilot = vehicle["autopilot"] or "no autopilot heard"
+    frame = f", {vehicle['frame']} frame" if vehicle.get("frame") else ""
     return (f"  vehicle        {autopilot} via mavlink_bridge on {vehicle['connection']} "
-            f"(bridge {vehicle['bridge_state'] or '?'}); link: {vehicle['link_source'] or 'none'}")
+            f"(bridge {vehicle['bridge_state'] or '?'}{frame}); link: {vehicle['link_source'] or 'none'}")
