@@ -1,0 +1,53 @@
+"""``sar-uav bench search``'s flights (``bench_search.fly``): a hole across the lanes, aware against blind."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from sar_search.plan import UavSpec, plan_search, seen_columns
+from sar_search.search_config import SearchConfig
+from sar_tools.bench_search import SeenCache, aware_leg, blind_leg, fly
+from search_worlds import SENSOR, flat_world
+
+# A hole 8 columns wide (80 m: 5.3 s at 15 m/s, longer than the 5 s timeout) across the lanes,
+# with covered columns north of it to go round by.
+HOLE_I, HOLE_J = slice(2, 10), slice(0, 5)
+
+
+@dataclass
+class HandLink:
+    """A link-quality map stand-in: 10 dB everywhere but the hole, -10 dB in it."""
+
+    value_db: np.ndarray
+    threshold_db: float = 0.0
+
+    def outage_mask(self) -> np.ndarray:
+        return self.value_db < self.threshold_db
+
+
+def test_blind_lanes_across_a_hole_trip_the_failsafe_and_aware_ones_do_not() -> None:
+    world = flat_world(12, 8, 3)
+    quality = np.full(world.shape, 10.0, dtype=np.float32)
+    quality[HOLE_I, HOLE_J] = -10.0
+    link = HandLink(quality)
+    config = SearchConfig(fov_deg=SENSOR.fov_deg, height_agl_m=SENSOR.height_agl_m, overlap=SENSOR.overlap)
+    area = [(0.0, 0.0), (120.0, 0.0), (120.0, 80.0), (0.0, 80.0)]
+    team = [UavSpec(takeoff_xy_m=(5.0, 5.0))]
+    outage = link.outage_mask()
+    results = {}
+    for method, leg in (("aware", aware_leg(world, outage, 7)), ("blind", blind_leg(world))):
+        plan = plan_search(world, link, area, SENSOR, team, rng=np.random.default_rng(0),
+                           respect_outage=method == "aware")
+        progress, lost_at = fly(world, link, plan, config, leg, (6, 3), SeenCache(world, SENSOR))
+        assert lost_at is None
+        results[method] = progress
+        uav = progress["uavs"][0]
+        # Coverage re-derived from the track alone.
+        seen = seen_columns(world, SENSOR, [tuple(c) for c in uav["track"]])
+        assert progress["seen_cells"] == int((seen & plan.searchable).sum())
+        assert not uav["crashed"] and progress["target"]["detection_time_s"] is not None
+    blind, aware = results["blind"]["uavs"][0], results["aware"]["uavs"][0]
+    assert blind["failsafe_events"] >= 1 and blind["longest_outage_s"] > 5.0
+    assert aware["failsafe_events"] == 0 and aware["longest_outage_s"] <= 5.0
+    assert results["aware"]["seen_pct"] == 100.0 or results["aware"]["unsearchable_without_failsafe"] > 0
