@@ -48,8 +48,9 @@ LLOYD_STEPS = 6
 JITTER = 0.05
 
 
-def geodesic_steps(mask: npt.NDArray[np.bool_], source: tuple[int, int]) -> npt.NDArray[np.int32]:
-    """int32 [nx, ny]: 4-neighbour steps from ``source`` through ``mask``; UNREACHED elsewhere."""
+def geodesic_steps(mask: npt.NDArray[np.bool_], source: tuple[int, ...]) -> npt.NDArray[np.int32]:
+    """int32, mask's shape: face-neighbour steps from ``source`` through ``mask`` (4-neighbours in
+    2-D, 6 in 3-D); UNREACHED elsewhere."""
     dist = np.full(mask.shape, UNREACHED, dtype=np.int32)
     if not mask[source]:
         return dist
@@ -57,13 +58,15 @@ def geodesic_steps(mask: npt.NDArray[np.bool_], source: tuple[int, int]) -> npt.
     frontier[source] = True
     reached = frontier.copy()
     step = 0
+    axes = range(mask.ndim)
+    ahead = [tuple(slice(1, None) if a == axis else slice(None) for a in axes) for axis in axes]
+    behind = [tuple(slice(None, -1) if a == axis else slice(None) for a in axes) for axis in axes]
     while frontier.any():
         dist[frontier] = step
         grown = np.zeros_like(frontier)
-        grown[1:, :] |= frontier[:-1, :]
-        grown[:-1, :] |= frontier[1:, :]
-        grown[:, 1:] |= frontier[:, :-1]
-        grown[:, :-1] |= frontier[:, 1:]
+        for hi, lo in zip(ahead, behind, strict=True):
+            grown[hi] |= frontier[lo]
+            grown[lo] |= frontier[hi]
         frontier = grown & mask & ~reached
         reached |= frontier
         step += 1

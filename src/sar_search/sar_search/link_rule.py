@@ -104,8 +104,38 @@ def outage_stretches(
 
 def covered_route(
     station_k: npt.NDArray[np.int32], outage: npt.NDArray[np.bool_], a: Cell, b: Cell,
+    reachable: npt.NDArray[np.bool_] | None = None,
 ) -> list[Cell] | None:
-    """Station cells from ``a`` to ``b`` through columns whose station is covered, or None."""
+    """Cells from ``a`` to ``b`` in coverage, or None: through the columns whose station is
+    covered, else (when ``reachable`` is given) through any covered reachable cell, climbing
+    or sinking to go round a hole that fills the search height."""
+    route = _station_route(station_k, outage, a, b)
+    if route is None and reachable is not None:
+        route = _volume_route(reachable & ~outage, a, b)
+    return route
+
+
+def _volume_route(covered: npt.NDArray[np.bool_], a: Cell, b: Cell) -> list[Cell] | None:
+    covered = covered.copy()
+    covered[a] = covered[b] = True
+    dist = geodesic_steps(covered, b)
+    if dist[a] == UNREACHED:
+        return None
+    route = [a]
+    steps = ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1))
+    while route[-1] != b:
+        here = route[-1]
+        for d in steps:
+            c = (here[0] + d[0], here[1] + d[1], here[2] + d[2])
+            if all(0 <= c[n] < covered.shape[n] for n in range(3)) and dist[c] == dist[here] - 1:
+                route.append(c)
+                break
+    return route
+
+
+def _station_route(
+    station_k: npt.NDArray[np.int32], outage: npt.NDArray[np.bool_], a: Cell, b: Cell,
+) -> list[Cell] | None:
     nx, ny = station_k.shape
     has = station_k >= 0
     ks = np.clip(station_k, 0, None)
@@ -130,7 +160,7 @@ def covered_route(
 
 def enforce_limit(
     path: list[Cell], outage: npt.NDArray[np.bool_], station_k: npt.NDArray[np.int32],
-    limit_s: float, cell_m: float, speed_mps: float,
+    limit_s: float, cell_m: float, speed_mps: float, reachable: npt.NDArray[np.bool_] | None = None,
 ) -> list[Cell]:
     """``path`` with every outage stretch longer than ``limit_s`` split into two excursions.
 
@@ -150,7 +180,7 @@ def enforce_limit(
             continue
         j = stretches[i][0]
         entry, exit_ = path[i - 1], path[j + 1]
-        route = covered_route(station_k, outage, entry, exit_)
+        route = covered_route(station_k, outage, entry, exit_, reachable)
         if route is None:
             out.extend(path[i:j + 1])
             i = j + 1

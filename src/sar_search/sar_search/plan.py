@@ -171,8 +171,8 @@ def plan_search(
     reachable = np.ones(world.shape, dtype=bool)
     for cell in dict.fromkeys(takeoffs):
         reachable &= reachable_mask(dataclasses.replace(world, takeoff_cell=cell))
-    stations = station_k(world, sensor, reachable)
     outage = _outage(world, radio_map) & reachable
+    stations = station_k(world, sensor, reachable, outage if respect_outage else None)
     c = world.grid.cell_size_m
     depth_limit = max_excursion_steps(link_loss_timeout_s, c, speed_mps)
     depth = outage_depth(outage, reachable, depth_limit)
@@ -282,15 +282,34 @@ def _part_route(
         track = _stations_along(polyline, plan.station_k, c, region)
     track = _with_rule(world, plan, [start, *track])
     seen = seen_from(world, plan.sensor, np.asarray(track, dtype=np.int64).reshape(-1, 3))
-    gaps = _gap_tour(world, plan, part & ~seen, track[-1], start, usable_s, seen)
-    track = _with_rule(world, plan, track + _as_excursions(world, plan, gaps))
-    return _thin(track, c, plan.waypoint_spacing_m, _flags(plan, track))[1:], turns, angle, len(gaps)
+    gaps = _gap_tour(world, plan, part & ~seen, track[-1], start, math.inf, seen)
+    track = _with_rule(world, plan, _insert_detours(world, plan, track, gaps))
+    return _thin(track, c, plan.waypoint_spacing_m, plan.outage, plan.reachable)[1:], turns, angle, len(gaps)
 
 
-def _flags(plan: SearchPlan, track: list[Cell]) -> npt.NDArray[np.bool_] | None:
-    if plan.outage is None:
-        return None
-    return np.array([bool(plan.outage[c]) for c in track], dtype=bool)
+def _insert_detours(world: World, plan: SearchPlan, track: list[Cell], stations: list[Cell]) -> list[Cell]:
+    """``track`` with a short detour to each station from the track cell nearest to it.
+
+    Columns the pattern missed (behind obstacles, cut away by the link-loss rule) lie next to
+    the lanes, so a detour from the nearest lane is short and stays where the lane was: a tour
+    of them after the pattern would cross the area, and its holes, again and again.
+    """
+    if not stations or not track:
+        return track
+    t = np.asarray(track, dtype=np.float64)
+    detours: dict[int, list[Cell]] = {}
+    for s in stations:
+        d = np.linalg.norm(t - np.asarray(s, dtype=np.float64), axis=1)
+        detours.setdefault(int(np.argmin(d)), []).append(s)
+    out: list[Cell] = []
+    for i, cell in enumerate(track):
+        out.append(cell)
+        if i in detours:
+            here = np.asarray(cell, dtype=np.float64)
+            ordered = sorted(detours[i], key=lambda s: float(np.linalg.norm(np.asarray(s) - here)))
+            out.extend(_as_excursions(world, plan, ordered))
+            out.append(cell)
+    return out
 
 
 def _stations_along(
@@ -322,15 +341,26 @@ def _stations_along(
 
 
 def _densify(track: list[Cell], stations: npt.NDArray[np.int32], cell_m: float) -> list[Cell]:
-    """``track`` with the station cells of the columns between consecutive cells that are not
-    neighbours, so that a check of the track sees what a straight flight would cross."""
-    out: list[Cell] = track[:1]
+    """``track`` as a chain of neighbouring cells, so that a check of it sees every cell flown.
+
+    Between cells of columns that are not neighbours go the station cells of the columns in
+    between; between cells more than one layer apart go the cells of the climb (made in the
+    lower column before moving on) or of the descent (made in the lower column after moving).
+    """
+    columns: list[Cell] = track[:1]
     for a, b in zip(track[:-1], track[1:], strict=True):
-        if max(abs(a[n] - b[n]) for n in range(3)) > 1:
+        if max(abs(a[0] - b[0]), abs(a[1] - b[1])) > 1:
             line = [((a[0] + 0.5) * cell_m, (a[1] + 0.5) * cell_m),
                     ((b[0] + 0.5) * cell_m, (b[1] + 0.5) * cell_m)]
             ends = (a[:2], b[:2])
-            out.extend(c for c in _stations_along(line, stations, cell_m, None) if c[:2] not in ends)
+            columns.extend(c for c in _stations_along(line, stations, cell_m, None) if c[:2] not in ends)
+        columns.append(b)
+    out: list[Cell] = columns[:1]
+    for a, b in zip(columns[:-1], columns[1:], strict=True):
+        if b[2] > a[2] + 1:
+            out.extend((a[0], a[1], k) for k in range(a[2] + 1, b[2]))
+        elif b[2] < a[2] - 1:
+            out.extend((b[0], b[1], k) for k in range(a[2] - 1, b[2], -1))
         out.append(b)
     return out
 
@@ -340,7 +370,7 @@ def _with_rule(world: World, plan: SearchPlan, track: list[Cell]) -> list[Cell]:
         return track
     dense = _densify(track, plan.station_k, world.grid.cell_size_m)
     return enforce_limit(dense, plan.outage, plan.station_k, plan.link_loss_timeout_s,
-                         world.grid.cell_size_m, plan.speed_mps)
+                         world.grid.cell_size_m, plan.speed_mps, plan.reachable)
 
 
 def _as_excursions(world: World, plan: SearchPlan, stations: list[Cell]) -> list[Cell]:
@@ -357,15 +387,27 @@ def _as_excursions(world: World, plan: SearchPlan, stations: list[Cell]) -> list
     return out
 
 
+def _segment_cells(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> npt.NDArray[np.int64]:
+    """The cells [m, 3] a straight flight from cell a's centre to cell b's crosses (quarter-cell samples)."""
+    n = max(1, int(math.ceil(np.abs(b - a).max() * 4)))
+    t = np.linspace(0.0, 1.0, n + 1)[:, None]
+    cells = np.floor(a[None, :] + 0.5 + t * (b - a)[None, :]).astype(np.int64)
+    keep = np.ones(len(cells), dtype=bool)
+    keep[1:] = (np.diff(cells, axis=0) != 0).any(axis=1)
+    return cells[keep]
+
+
 def _thin(
     track: list[Cell], cell_m: float, spacing_m: float, outage: npt.NDArray[np.bool_] | None = None,
-    tolerance_cells: float = 0.75,
+    free: npt.NDArray[np.bool_] | None = None, tolerance_cells: float = 0.75,
 ) -> list[Cell]:
     """Waypoints of a cell track: the cells where it leaves the straight line from the last one.
 
     Every cell of the track lies within ``tolerance_cells`` of the leg that replaces it, and no
-    leg is longer than ``spacing_m``. With ``outage`` (a flag per track cell) the cells on each
-    side of an edge of coverage are kept, so that a leg never cuts into a hole.
+    leg is longer than ``spacing_m``. With ``outage`` and ``free`` (bool [nx, ny, nz]) a leg is
+    also ended where its straight line would cross a solid cell, or more outage cells than the
+    track it replaces (terrain makes the track climb and sink; a leg cutting the corner of a
+    climb could dip into a hole below).
     """
     if len(track) <= 2:
         return list(track)
@@ -387,8 +429,14 @@ def _thin(
             off = np.linalg.norm(rel - t[:, None] * seg[None, :], axis=1)
         else:
             off = np.linalg.norm(mids - p[anchor], axis=1)
-        edge = outage is not None and (outage[j] != outage[j + 1] or outage[j] != outage[j - 1])
-        if off.max() > tolerance_cells or length > max_cells or edge:
+        worse = False
+        if outage is not None and free is not None and off.max() <= tolerance_cells and length <= max_cells:
+            line = tuple(_segment_cells(p[anchor], p[nxt]).T)
+            replaced = tuple(p[anchor:nxt + 1].astype(np.int64).T)
+            # A leg may cross outage cells only in place of a track that is all in outage: one
+            # that passes a covered cell must not merge two stretches into a longer one.
+            worse = not free[line].all() or (bool(outage[line].any()) and not bool(outage[replaced].all()))
+        if off.max() > tolerance_cells or length > max_cells or worse:
             out.append(track[j])
             anchor = j
         j += 1
@@ -483,7 +531,7 @@ def gap_waypoints(
     if not stations:
         return []
     track = _with_rule(world, plan, [start, *_as_excursions(world, plan, stations)])  # type: ignore[list-item]
-    return _thin(track, world.grid.cell_size_m, plan.waypoint_spacing_m, _flags(plan, track))[1:]
+    return _thin(track, world.grid.cell_size_m, plan.waypoint_spacing_m, plan.outage, plan.reachable)[1:]
 
 
 def _check_uav(plan: SearchPlan, uav: int) -> None:

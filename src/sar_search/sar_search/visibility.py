@@ -9,12 +9,13 @@
 * **Line of sight**: the segment from the camera cell's centre to the target point crosses no
   solid cell (``sar_core.los``, the exact 3-D DDA of the radio model).
 * **Station** of a column: the cell from which the plans search it, the free cell of the column
-  at ``height_agl_m`` above its surface (the lowest free one above that when an obstacle stands
+  at ``height_agl_m`` above its terrain (the lowest free one above that when an obstacle stands
   taller, the ceiling cell when the terrain is too high), kept only when the UAVs can reach it.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -105,18 +106,40 @@ def surface_m(world: World) -> npt.NDArray[np.float64]:
     return np.asarray(world.ground_height_m + obstacle, dtype=np.float64)
 
 
-def station_k(world: World, sensor: SensorConfig, reachable: npt.NDArray[np.bool_]) -> npt.NDArray[np.int32]:
+def station_k(
+    world: World, sensor: SensorConfig, reachable: npt.NDArray[np.bool_],
+    outage: npt.NDArray[np.bool_] | None = None, max_climb_m: float = 20.0,
+) -> npt.NDArray[np.int32]:
     """int32 [nx, ny]: the station cell's k of every column, NO_STATION where it has none.
 
-    ``reachable`` is bool [nx, ny, nz], the cells the team can fly to.
+    ``reachable`` is bool [nx, ny, nz], the cells the team can fly to. With ``outage`` (bool
+    [nx, ny, nz]) a column whose cell at the search height is in a coverage hole takes the
+    lowest covered cell at most ``max_climb_m`` above it that still sees the column (camera
+    at most ``sensor.top_m`` above its surface): a wider footprint, and the link kept. The
+    climb is bounded because every climb is flown twice, up and down again.
     """
     nz = world.shape[2]
     c = world.grid.cell_size_m
-    wanted = np.clip(np.floor((surface_m(world) + sensor.height_agl_m) / c).astype(np.int64), 0, nz - 1)
+    surface = surface_m(world)
+    # The search height is kept above the terrain, not above each roof: flying over an obstacle
+    # lower than the search height needs no climb, and its roof is still seen from nearer.
+    terrain = np.asarray(world.ground_height_m, dtype=np.float64)
+    wanted = np.clip(np.floor((terrain + sensor.height_agl_m) / c).astype(np.int64), 0, nz - 1)
     ks = np.arange(nz)[None, None, :]
     # Columns are solid from the bottom up, so no free cell lies below a solid wanted cell.
     ok = reachable & (ks >= wanted[:, :, None])
-    return np.where(ok.any(axis=2), np.argmax(ok, axis=2), NO_STATION).astype(np.int32)
+    k = np.where(ok.any(axis=2), np.argmax(ok, axis=2), NO_STATION)
+    if outage is not None:
+        height = (ks + 0.5) * c - surface[:, :, None]
+        covered = ok & ~outage & (height <= sensor.top_m) & (ks <= k[:, :, None] + max_climb_m / c)
+        k = np.where(covered.any(axis=2), np.argmax(covered, axis=2), k)
+    return k.astype(np.int32)
+
+
+@functools.lru_cache(maxsize=4)
+def _ground_of(world: World) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64], npt.NDArray[np.bool_]]:
+    # Worlds are immutable and hash by identity, so their ground is computed once per world.
+    return lowest_free_k(world), surface_m(world), np.ascontiguousarray(solid(world))
 
 
 def seen_from(
@@ -138,9 +161,7 @@ def seen_from(
     di, dj = np.meshgrid(np.arange(-reach, reach + 1), np.arange(-reach, reach + 1), indexing="ij")
     offsets = np.stack([di.ravel(), dj.ravel()], axis=1)
     offsets = offsets[np.hypot(offsets[:, 0], offsets[:, 1]) * c <= sensor.top_m * tan_half + 1e-9]
-    k_low = lowest_free_k(world)
-    surface = surface_m(world)
-    blocking = solid(world)
+    k_low, surface, blocking = _ground_of(world)
     per_chunk = max(1, chunk // len(offsets))
     for start in range(0, len(cams), per_chunk):
         cam = cams[start:start + per_chunk]
