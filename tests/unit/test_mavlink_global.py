@@ -196,9 +196,10 @@ def test_the_expected_home_is_the_take_off_point_in_wgs84() -> None:
 # --- the protocol in the global frame -----------------------------------------------------------------
 
 
-@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
-def test_global_flight_asks_for_home_and_streams_global_setpoints(autopilot: str) -> None:
-    loop = GlobalLoop(autopilot, home_at(east_m=3.0))
+def test_global_flight_asks_for_home_and_streams_global_setpoints() -> None:
+    # PX4 here; ArduPilot's global take-off is flown by test_a_home_sent_unasked_is_used_without_a_request
+    # and by tests/ros/test_mavlink_global_flight.py.
+    loop = GlobalLoop("px4", home_at(east_m=3.0))
     loop.run_until(loop.state_is(BridgeState.READY), 15.0)
     (request,) = [m for m in loop.sent_of("COMMAND_LONG") if m.command == mavlink.MAV_CMD_REQUEST_MESSAGE]
     assert request.param1 == message_id("HOME_POSITION")
