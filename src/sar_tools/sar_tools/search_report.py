@@ -89,14 +89,11 @@ def render_search_png(
     classes = np.zeros((nx, ny), dtype=np.int8)          # 0 outside
     classes[searchable] = 1                              # 1 unseen
     classes[searchable & seen] = 2                       # 2 seen
-    colours = ["0.85", "#d62728", "#9fd89f"]
+    classes[world.occupied.all(axis=2)] = 3              # 3 solid to the ceiling
+    colours = ["0.85", "#d62728", "#9fd89f", "0.35"]
     fig, ax = plt.subplots(figsize=(9, 8), layout="constrained")
     ax.imshow(classes.T, origin="lower", extent=(0, nx * c, 0, ny * c), cmap=ListedColormap(colours),
-              vmin=0, vmax=2, interpolation="nearest")
-    solid = world.occupied.all(axis=2)
-    if solid.any():
-        ax.contour((np.arange(nx) + 0.5) * c, (np.arange(ny) + 0.5) * c, solid.T.astype(float), levels=[0.5],
-                   colors="0.3", linewidths=0.8)
+              vmin=0, vmax=3, interpolation="nearest")
     for n, uav in enumerate(report.get("uavs", [])):
         track = np.asarray(uav.get("track") or [], dtype=float).reshape(-1, 3)
         colour = f"C{n % 10}"
@@ -114,7 +111,8 @@ def render_search_png(
         ax.plot((i + 0.5) * c, (j + 0.5) * c, "*", color="gold", mec="k", ms=16, label="target")
     handles, _ = ax.get_legend_handles_labels()
     handles += [Patch(color=colours[2], label="seen"), Patch(color=colours[1], label="not seen"),
-                Patch(color=colours[0], label="outside / not searchable")]
+                Patch(color=colours[0], label="outside / not searchable"),
+                Patch(color=colours[3], label="solid to the ceiling")]
     ax.legend(handles=handles, loc="upper right", fontsize=8)
     ax.set_xlabel("x (east), m")
     ax.set_ylabel("y (north), m")
