@@ -183,3 +183,18 @@ def test_bad_inputs_name_the_field() -> None:
         SensorConfig(overlap=1.0)
     with pytest.raises(ConfigError, match="uav.reserve_s"):
         UavSpec((5.0, 5.0), endurance_s=100.0, reserve_s=200.0)
+
+
+@pytest.mark.parametrize("pattern", ["expanding-square", "sector"])
+def test_datum_patterns_start_at_the_datum_and_see_every_column(pattern: str) -> None:
+    world = flat_world()
+    datum = (205.0, 65.0)
+    plan = _plan(world, RECTANGLE, n=2, pattern=pattern, datum_xy_m=datum)
+    seen = seen_columns(world, SENSOR, [c for t in _flown(plan) for c in t])
+    assert not (plan.searchable & ~seen).any()
+    owner = int(plan.owner[20, 6])
+    # The datum's UAV flies from take-off to the datum first: every waypoint before it is nearer
+    # the take-off point than the datum is.
+    waypoints = plan.waypoints[owner]
+    at = next(n for n, w in enumerate(waypoints) if abs(w[0] - 20) <= 1 and abs(w[1] - 6) <= 1)
+    assert all(np.hypot(w[0], w[1]) <= np.hypot(20, 6) for w in waypoints[:at])
