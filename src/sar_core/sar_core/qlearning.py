@@ -189,7 +189,9 @@ def _nth_tied(q: np.ndarray, s: int, best: float, pick: int) -> int:
     return q.shape[1] - 1  # unreachable when pick < number of tied actions
 
 
-@numba.njit(cache=True, error_model="numpy")
+# nogil: a training thread must not stop the executor of nodes sharing its process
+# (sar-uav mission --one-process).
+@numba.njit(cache=True, error_model="numpy", nogil=True)
 def _run_kernel(
     q, next_state, reward, terminal, start_states, goal_states, goal_reward,
     alpha, gamma, eps_start, eps_floor, eps_decay, episode_offset, max_steps, seed,

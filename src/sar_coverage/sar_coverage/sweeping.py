@@ -33,17 +33,36 @@ import numpy.typing as npt
 
 def predecessor_index(
     next_state: npt.NDArray[np.int32], source_ok: npt.NDArray[np.bool_]
-) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int32]]:
     """CSR of the moves into each state: ``pairs[ptr[t]:ptr[t+1]]`` are the flat (s * A + a)
-    indices with ``next_state[s, a] == t`` and ``source_ok[s]`` (e.g. s is a free cell)."""
+    indices with ``next_state[s, a] == t`` and ``source_ok[s]`` (e.g. s is a free cell), in
+    increasing order. A counting sort in two passes: no [S, A] int64 temporaries (an argsort
+    of them peaked at about 0.5 GB at 25 km^2), and int32 pairs (S * A < 2**31)."""
     n_states, n_actions = next_state.shape
-    flat_target = next_state.ravel().astype(np.int64)
-    pair = np.arange(flat_target.size, dtype=np.int64)
-    keep = np.repeat(source_ok, n_actions)
-    flat_target, pair = flat_target[keep], pair[keep]
-    order = np.argsort(flat_target, kind="stable")
-    ptr = np.searchsorted(flat_target[order], np.arange(n_states + 1)).astype(np.int64)
-    return ptr, pair[order]
+    if n_states * n_actions >= 2**31:
+        raise ValueError(f"predecessor_index: {n_states} x {n_actions} moves do not fit int32 indices")
+    return _counting_csr(np.ascontiguousarray(next_state), np.ascontiguousarray(source_ok))
+
+
+@numba.njit(cache=True)
+def _counting_csr(next_state, source_ok):
+    n_states, n_actions = next_state.shape
+    ptr = np.zeros(n_states + 1, dtype=np.int64)
+    for s in range(n_states):
+        if source_ok[s]:
+            for a in range(n_actions):
+                ptr[next_state[s, a] + 1] += 1
+    for t in range(n_states):
+        ptr[t + 1] += ptr[t]
+    fill = ptr[:-1].copy()
+    pairs = np.empty(ptr[n_states], dtype=np.int32)
+    for s in range(n_states):
+        if source_ok[s]:
+            for a in range(n_actions):
+                t = next_state[s, a]
+                pairs[fill[t]] = s * n_actions + a
+                fill[t] += 1
+    return ptr, pairs
 
 
 @numba.njit(cache=True)
@@ -77,7 +96,7 @@ def _row_value(q, s):
     return best
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)   # runs on a worker thread beside the executor
 def sweep(q, next_state, reward, terminal, gamma, tolerance, pred_ptr, pred_pair, queued, max_backups,
           by_value=False):
     """Run at most ``max_backups`` prioritized backups on ``q`` (float32 [S, A], in place).
