@@ -79,7 +79,8 @@ def summarise(scenario: Scenario, world: World, reachable: np.ndarray, maps: dic
             "scenario_band": f_mhz == radio.f_mhz,
             "outage_share_flyable": radio_map.outage_share(reachable),
             "outage_share_layer": (
-                float(outage[:, :, layer_k].sum() / free_in_layer) if free_in_layer else 0.0
+                # Flyable cells only: the air outside the flight band has an SNR too.
+                float((outage & free)[:, :, layer_k].sum() / free_in_layer) if free_in_layer else 0.0
             ),
         })
     config = world.config
@@ -93,7 +94,7 @@ def summarise(scenario: Scenario, world: World, reachable: np.ndarray, maps: dic
         "obstacle_density_target": config.obstacle_density,
         "obstacle_columns": n_obstacles,
         "obstacle_density_achieved": n_obstacles / (nx * ny),
-        "solid_share": float(world.occupied.mean()),
+        "solid_share": float(world.solid.mean()),
         "free_cells": int(free.sum()),
         "reachable_share": float(reachable.sum() / free.sum()),
         "takeoff_cell": [int(c) for c in world.takeoff_cell],
