@@ -15,6 +15,10 @@
   <exec_depend>sar_core</exec_depend>
   <exec_depend>sar_ros</exec_depend>
   <exec_depend>python3-pymavlink</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-pyproj</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>
