@@ -51,9 +51,10 @@ TYPE_MASK_POSITION_IGNORED = (
     | mavlink.POSITION_TARGET_TYPEMASK_Z_IGNORE
 )
 
-# Units of MAVLink's global messages (common.xml): latitudes and longitudes in degE7 (int32),
-# GLOBAL_POSITION_INT and HOME_POSITION altitudes in mm (int32), their velocities in cm/s
-# (int16); SET_POSITION_TARGET_GLOBAL_INT's alt is a float in metres.
+# Units of MAVLink's global messages (common.xml, https://mavlink.io/en/messages/common.html):
+# latitudes and longitudes in degE7 (int32), GLOBAL_POSITION_INT and HOME_POSITION altitudes in
+# mm (int32), their velocities in cm/s (int16); SET_POSITION_TARGET_GLOBAL_INT's alt is a float
+# in metres.
 DEG_E7_PER_DEG = 1e7
 MM_PER_M = 1000.0
 CM_PER_M = 100.0
