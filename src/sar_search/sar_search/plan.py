@@ -35,7 +35,13 @@ from sar_core.world import World, column_of
 
 from sar_search.area import area_mask, area_polygon, load_area_geojson
 from sar_search.division import divide
-from sar_search.link_rule import enforce_limit, escape_path, max_excursion_steps, outage_depth
+from sar_search.link_rule import (
+    enforce_limit,
+    escape_path,
+    max_excursion_steps,
+    outage_depth,
+    outage_stretches,
+)
 from sar_search.patterns import boustrophedon, expanding_square, sector_search
 from sar_search.visibility import NO_STATION, SensorConfig, seen_columns, seen_from, station_k
 
@@ -284,7 +290,7 @@ def _part_route(
     seen = seen_from(world, plan.sensor, np.asarray(track, dtype=np.int64).reshape(-1, 3))
     gaps = _gap_tour(world, plan, part & ~seen, track[-1], start, math.inf, seen)
     track = _with_rule(world, plan, _insert_detours(world, plan, track, gaps))
-    return _thin(track, c, plan.waypoint_spacing_m, plan.outage, plan.reachable)[1:], turns, angle, len(gaps)
+    return _waypoints(world, plan, track)[1:], turns, angle, len(gaps)
 
 
 def _insert_detours(world: World, plan: SearchPlan, track: list[Cell], stations: list[Cell]) -> list[Cell]:
@@ -397,22 +403,61 @@ def _segment_cells(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> np
     return cells[keep]
 
 
+def _waypoints(world: World, plan: SearchPlan, track: list[Cell]) -> list[Cell]:
+    """The thinned waypoints of ``track``, checked as flown straight: where a leg's straight
+    line would still make an outage stretch longer than the timeout, the track's own cells are
+    kept there (a few rounds; a stretch the track itself has, with no way round, stays)."""
+    c = world.grid.cell_size_m
+    forced: set[int] = set()
+    keep = _thin(track, c, plan.waypoint_spacing_m, plan.outage, plan.reachable)
+    for _ in range(3):
+        if plan.outage is None or not plan.respect_outage or len(keep) < 2:
+            break
+        bad = _legs_over_limit(track, keep, plan, c)
+        if not bad or all(set(range(keep[leg], keep[leg + 1] + 1)) <= forced for leg in bad):
+            break
+        for leg in bad:
+            forced.update(range(keep[leg], keep[leg + 1] + 1))
+        keep = _thin(track, c, plan.waypoint_spacing_m, plan.outage, plan.reachable, forced)
+    return [track[i] for i in keep]
+
+
+def _legs_over_limit(track: list[Cell], keep: list[int], plan: SearchPlan, cell_m: float) -> set[int]:
+    """Indices of the legs (keep[l] -> keep[l + 1]) that an outage stretch over the timeout touches."""
+    assert plan.outage is not None
+    p = np.asarray(track, dtype=np.float64)
+    cells: list[Cell] = []
+    legs: list[int] = []
+    for leg, (a, b) in enumerate(zip(keep[:-1], keep[1:], strict=True)):
+        for cell in _segment_cells(p[a], p[b]):
+            key = (int(cell[0]), int(cell[1]), int(cell[2]))
+            if not cells or cells[-1] != key:
+                cells.append(key)
+                legs.append(leg)
+    bad: set[int] = set()
+    for first, last, seconds in outage_stretches(cells, plan.outage, cell_m, plan.speed_mps):
+        if seconds > plan.link_loss_timeout_s + 1e-9:
+            bad.update(legs[max(0, first - 1):last + 2])
+    return bad
+
+
 def _thin(
     track: list[Cell], cell_m: float, spacing_m: float, outage: npt.NDArray[np.bool_] | None = None,
-    free: npt.NDArray[np.bool_] | None = None, tolerance_cells: float = 0.75,
-) -> list[Cell]:
+    free: npt.NDArray[np.bool_] | None = None, forced: set[int] | None = None, tolerance_cells: float = 0.75,
+) -> list[int]:
     """Waypoints of a cell track: the cells where it leaves the straight line from the last one.
 
     Every cell of the track lies within ``tolerance_cells`` of the leg that replaces it, and no
     leg is longer than ``spacing_m``. With ``outage`` and ``free`` (bool [nx, ny, nz]) a leg is
     also ended where its straight line would cross a solid cell, or more outage cells than the
     track it replaces (terrain makes the track climb and sink; a leg cutting the corner of a
-    climb could dip into a hole below).
+    climb could dip into a hole below). Indices in ``forced`` are kept. Returns the indices kept.
     """
     if len(track) <= 2:
-        return list(track)
+        return list(range(len(track)))
+    forced = forced or set()
     p = np.asarray(track, dtype=np.float64)
-    out = [track[0]]
+    out = [0]
     anchor = 0
     max_cells = max(1.0, spacing_m / cell_m)
     j = anchor + 1
@@ -433,14 +478,16 @@ def _thin(
         if outage is not None and free is not None and off.max() <= tolerance_cells and length <= max_cells:
             line = tuple(_segment_cells(p[anchor], p[nxt]).T)
             replaced = tuple(p[anchor:nxt + 1].astype(np.int64).T)
-            # A leg may cross outage cells only in place of a track that is all in outage: one
-            # that passes a covered cell must not merge two stretches into a longer one.
-            worse = not free[line].all() or (bool(outage[line].any()) and not bool(outage[replaced].all()))
-        if off.max() > tolerance_cells or length > max_cells or worse:
-            out.append(track[j])
+            # A leg may cross outage cells only in place of a track that is all in outage (one
+            # that passes a covered cell must not merge two stretches into a longer one), and
+            # no more of them than that track (a diagonal line crosses more cells).
+            crossed, held = int(outage[line].sum()), int(outage[replaced].sum())
+            worse = not free[line].all() or crossed > held or (crossed > 0 and held < len(replaced[0]))
+        if off.max() > tolerance_cells or length > max_cells or worse or j in forced:
+            out.append(j)
             anchor = j
         j += 1
-    out.append(track[-1])
+    out.append(len(track) - 1)
     return out
 
 
@@ -531,7 +578,7 @@ def gap_waypoints(
     if not stations:
         return []
     track = _with_rule(world, plan, [start, *_as_excursions(world, plan, stations)])  # type: ignore[list-item]
-    return _thin(track, world.grid.cell_size_m, plan.waypoint_spacing_m, plan.outage, plan.reachable)[1:]
+    return _waypoints(world, plan, track)[1:]
 
 
 def _check_uav(plan: SearchPlan, uav: int) -> None:
