@@ -183,7 +183,7 @@ def run(args: argparse.Namespace) -> int:
     if args.geojson:
         collection = geojson.feature_collection([
             *geojson.site_features(world),
-            *geojson.hole_features(world, maps[radio.f_mhz].outage_mask(), [layer_k]),
+            *geojson.hole_features(world, maps[radio.f_mhz].outage_mask() & ~world.occupied, [layer_k]),
         ])
         _write(args.geojson, lambda: geojson.write_geojson(args.geojson, collection))
         written.append(args.geojson)

@@ -40,7 +40,7 @@ def flight_collection(report: Mapping[str, Any], world: World, radio_map: RadioM
         *site_features(world),
         *track_features(world, [step["position_m"] for step in flown], steps,
                         {key: report.get(key) for key in TRACK_KEYS}),
-        *hole_features(world, radio_map.outage_mask(), layers),
+        *hole_features(world, radio_map.outage_mask() & ~world.occupied, layers),  # flyable holes only
     ])
 
 

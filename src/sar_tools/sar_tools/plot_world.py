@@ -222,7 +222,7 @@ def _draw_coverage(ax, world: World, radio_map: RadioMap, layer_k: int, flyable,
     cmap = plt.get_cmap("viridis").with_extremes(bad=SOLID_GREY)
     image = ax.imshow(snr, origin="lower", extent=extent, cmap=cmap, vmin=vmin, vmax=vmax,
                       interpolation="nearest")
-    outage = radio_map.outage_mask()[:, :, layer_k].T
+    outage = (radio_map.outage_mask() & ~world.occupied)[:, :, layer_k].T
     ax.imshow(np.ma.masked_where(~outage, outage), origin="lower", extent=extent,
               cmap=ListedColormap([OUTAGE_COLOUR]), interpolation="nearest")
     _mark_sites(ax, world)
