@@ -29,6 +29,7 @@ setup(
         'console_scripts': [
             'sar-uav = sar_tools.cli:main',
             'recorder = sar_tools.recorder_node:main',
+            'uav_stack = sar_tools.uav_stack:main',
         ],
     },
 )

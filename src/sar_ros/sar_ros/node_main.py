@@ -17,6 +17,16 @@ became a ``KeyboardInterrupt`` inside ``destroy_node`` (a traceback and exit cod
 the first SIGINT or SIGTERM only asks the spin loop to stop (or ends the building of a node);
 the node is destroyed and the context shut down in that order, on the main thread; later
 signals are ignored.
+
+Executor: ``SAR_UAV_EXECUTOR`` in the environment picks it for every node of the process:
+``single`` (the default, rclpy's ``SingleThreadedExecutor``) or ``events`` (rclpy's
+``rclpy.experimental.EventsExecutor``, which dispatches from C++ and wakes on events instead
+of rebuilding a wait set each spin; docs/nodes.md "Executors" has the measurements). It
+works the same under ``ros2 run`` and ``sar-uav mission --executor``.
+
+Several nodes in one process (``run_nodes``): the nodes are built in order in one context and
+spun by one executor; ``sar-uav mission --one-process`` runs a UAV's nodes so
+(``sar_tools.uav_stack``), while each node still runs alone under ``ros2 run``.
 """
 
 from __future__ import annotations
@@ -24,7 +34,7 @@ from __future__ import annotations
 import os
 import signal
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from types import FrameType
 
 import rclpy
@@ -36,6 +46,8 @@ from sar_core.errors import ConfigError
 
 EXIT_OK = 0
 EXIT_BAD_PARAMETER = 2
+EXECUTOR_ENV = "SAR_UAV_EXECUTOR"
+EXECUTORS = ("single", "events")
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 STOP_POLL_S = 0.1
 """Longest wait of the spin loop between two looks at a stop signal (Python runs a signal
@@ -66,17 +78,31 @@ class StopSignals:
             raise StopRequested
 
 
+def executor_factory_from_environment() -> Callable[[], Executor]:
+    """The executor named by ``SAR_UAV_EXECUTOR`` (``single`` when unset or empty).
+
+    Raises ConfigError naming the variable for any other value."""
+    name = os.environ.get(EXECUTOR_ENV, "") or "single"
+    if name not in EXECUTORS:
+        raise ConfigError(EXECUTOR_ENV, name, " or ".join(EXECUTORS))
+    if name == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor
+    return SingleThreadedExecutor
+
+
 def run_node(
     node_class: Callable[[], Node],
     args: list[str] | None = None,
-    executor_factory: Callable[[], Executor] = SingleThreadedExecutor,
+    executor_factory: Callable[[], Executor] | None = None,
     exit_process: bool = True,
 ) -> int:
     """Run ``node_class()`` until a stop signal or shutdown; end the process with its exit code.
 
     ``node_class`` may set a ``NODE_NAME`` attribute, used to name the logger when the node
-    cannot be built. The default executor is single-threaded: every node keeps its callbacks
-    short and runs long work (training, MAVLink I/O) on threads of its own, and rclpy's
+    cannot be built. The default executor (see SAR_UAV_EXECUTOR) is single-threaded: every node keeps
+    its callbacks short and runs long work (training, MAVLink I/O) on threads of its own, and rclpy's
     MultiThreadedExecutor costs more CPU per callback and can hang at shutdown.
 
     Once the node is destroyed and the context shut down (which also closes the ROS log), the
@@ -85,29 +111,52 @@ def run_node(
     a normal interpreter exit would wait for it (concurrent.futures joins its workers: 5 s
     for a strategic table) and then let it report into a destroyed node (a traceback).
     """
+    return run_nodes([node_class], args, executor_factory, exit_process)
+
+
+def run_nodes(
+    node_classes: Sequence[Callable[[], Node]],
+    args: list[str] | None = None,
+    executor_factory: Callable[[], Executor] | None = None,
+    exit_process: bool = True,
+) -> int:
+    """``run_node`` for several nodes in this process: built in order, spun by one executor,
+    destroyed in reverse order. A node that refuses its parameters ends them all
+    (``EXIT_BAD_PARAMETER``). ``executor_factory`` None: ``SAR_UAV_EXECUTOR``'s."""
     stop = StopSignals()
     stop.install()
     code = EXIT_OK
-    node: Node | None = None
+    nodes: list[Node] = []
+    try:
+        factory = executor_factory_from_environment() if executor_factory is None else executor_factory
+    except ConfigError as err:
+        get_logger("node_main").fatal(f"refused executor at start: {err}")
+        factory, code = None, EXIT_BAD_PARAMETER
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-        try:
-            node = node_class()
-        except ConfigError as err:
-            name = getattr(node_class, "NODE_NAME", getattr(node_class, "__name__", "node"))
-            get_logger(name).fatal(f"refused parameter at start: {err}")
-            code = EXIT_BAD_PARAMETER
+        for node_class in node_classes if factory is not None else ():
+            try:
+                nodes.append(node_class())
+            except ConfigError as err:
+                name = getattr(node_class, "NODE_NAME", getattr(node_class, "__name__", "node"))
+                get_logger(name).fatal(f"refused parameter at start: {err}")
+                code = EXIT_BAD_PARAMETER
+                break
         stop.building = False
-        if node is not None and stop.requested is None:
-            executor = executor_factory()
-            executor.add_node(node)
+        if factory is not None and code == EXIT_OK and stop.requested is None:
+            executor = factory()
+            for node in nodes:
+                executor.add_node(node)
+            if len(nodes) > 1 or factory is not SingleThreadedExecutor:
+                names = ", ".join(node.get_name() for node in nodes)
+                nodes[0].get_logger().info(f"spinning {names} on one {getattr(factory, '__name__', factory)}")
             while stop.requested is None and rclpy.ok():
                 executor.spin_once(timeout_sec=STOP_POLL_S)
     except (StopRequested, ExternalShutdownException):
         pass
     finally:
         stop.building = False
-        if node is not None:
+        for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()
     if not exit_process:

@@ -31,6 +31,7 @@ from sar_core.reachability import reachable_mask
 from sar_core.scenario import list_scenarios, load_scenario
 from sar_core.world import build_world
 from sar_planner.goal_validation import goal_cell as validated_goal_cell
+from sar_ros.node_main import EXECUTOR_ENV, EXECUTORS
 
 from sar_tools.cli import UserError
 from sar_tools.foxglove_live import DEFAULT_PORT, LOOPBACK
@@ -132,6 +133,12 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                              "domain N, reaching the UAV's nodes only through sar_network's ground_link, "
                              "which carries them with the outages, loss and delay of the simulated link; "
                              "the report's 'ground' key says what the ground received (docs/ground-link.md)")
+    parser.add_argument("--one-process", action="store_true",
+                        help="run the UAV's nodes as components of one process (one interpreter, one "
+                             "executor: sar_tools' uav_stack) instead of one process each")
+    parser.add_argument("--executor", choices=EXECUTORS,
+                        help="the rclpy executor of every node process (sets SAR_UAV_EXECUTOR; default "
+                             "single: SingleThreadedExecutor; events: rclpy.experimental.EventsExecutor)")
     parser.set_defaults(func=run)
     return parser
 
@@ -161,6 +168,10 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("--max-restarts", args.max_restarts, "a whole number in [0, 1000]")
     if not 0.0 <= args.respawn_delay_s <= 3600.0:
         raise ConfigError("--respawn-delay-s", args.respawn_delay_s, "a number of seconds in [0, 3600]")
+    if args.one_process and args.mavlink is not None:
+        raise ConfigError("--one-process", True, "a simulated mission (not with --mavlink)")
+    if args.executor is not None:
+        os.environ[EXECUTOR_ENV] = args.executor        # the node processes inherit it
     if args.ground_domain is not None:
         check_ground_domain(args.ground_domain, int(os.environ.get("ROS_DOMAIN_ID") or 0), {
             "--record": bool(args.record), "--foxglove": args.foxglove is not None,
@@ -190,7 +201,7 @@ def run(args: argparse.Namespace) -> int:
         parameters[ARBITER_NODE] = {"arbiter.mode": args.mode}
     restart = RestartPolicy(args.max_restarts, args.respawn_delay_s)
     spec = MissionSpec(scenario, goal_m, args.namespace, parameters=parameters, restart=restart,
-                       ground_domain_id=args.ground_domain)
+                       ground_domain_id=args.ground_domain, one_process=args.one_process)
     if args.mavlink is not None:
         spec = mavlink_spec(spec, args.mavlink)
     log_dir = Path(args.log_dir) if args.log_dir else default_log_dir()
