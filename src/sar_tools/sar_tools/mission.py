@@ -60,6 +60,8 @@ from sar_tools.mission_runner import (
 )
 
 SIM_NODE, STRATEGIC_NODE, COVERAGE_NODE, ARBITER_NODE = (exe for _, exe in MISSION_NODES)
+# The executable that runs the mission nodes in one process (sar-uav mission --one-process).
+ONE_PROCESS_NODE = ("sar_tools", "uav_stack")
 # Period of the goal re-sends to a restarted arbiter until it takes the goal (wall seconds).
 GOAL_RESEND_PERIOD_S = 1.0
 # The nodes whose status must say "idle" before a goal is sent.
@@ -101,14 +103,24 @@ class MissionSpec:
     # The operator's ROS domain (sar_tools.mission_ground): None = the runner talks to the nodes in
     # their own domain; else ground_link is started with them and the runner's context is there.
     ground_domain_id: int | None = None
+    # The UAV's nodes as components of one process (sar_tools.uav_stack) instead of one each.
+    one_process: bool = False
 
     @property
     def vehicle_node(self) -> str:
-        return self.nodes[0][1]
+        """The process whose end ends the mission: the vehicle's node, or the one-process stack."""
+        return ONE_PROCESS_NODE[1] if self.one_process else self.nodes[0][1]
+
+    def _one_process_launch(self) -> NodeLaunch:
+        """The stack's launch: each node's own overrides as ``-p node:name:=value``."""
+        per_node = {f"{exe}:{name}": value for _, exe in self.nodes
+                    for name, value in self.parameters.get(exe, {}).items()}
+        overrides = {**self.common, **self.resolved_files, **per_node}
+        return NodeLaunch(*ONE_PROCESS_NODE, ros_arguments(self.scenario.path, self.namespace, overrides))
 
     def launches(self) -> list[NodeLaunch]:
-        launches = []
-        for package, executable in self.nodes:
+        launches = [self._one_process_launch()] if self.one_process else []
+        for package, executable in () if self.one_process else self.nodes:
             overrides = {**self.common, **self.parameters.get(executable, {})}
             args = ros_arguments(self.scenario.path, self.namespace, overrides)
             launches.append(NodeLaunch(package, executable, args))
