@@ -47,6 +47,7 @@
       max_steps: 2000          # band table: step cap of one training episode, moves
       goal_max_steps: 2500     # goal table: step cap of one training episode, moves
       band_table_at_start: false # goal tables only serve proposals: no band table at start (2.5 M states)
+      goal_corridor_margin_m: 500.0 # goal table in the corridor within 500 m of the flight's line, m
     mission:
       max_steps: 5000          # step cap of one flight, moves
     sim:
