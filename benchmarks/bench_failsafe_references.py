@@ -55,7 +55,7 @@ def main() -> None:
             astar = shortest_path(world.occupied, world.takeoff_cell, goal)
             t0 = time.perf_counter()
             longest = min_longest_outage_path(world.occupied, outage, world.takeoff_cell, goal)
-            seconds.append(time.perf_counter() - t0)
+            seconds.append(time.perf_counter() - t0)   # with its own min_outage_path search
             fewest = min_outage_path(world.occupied, outage, world.takeoff_cell, goal)
             paths = {"astar": astar, "min_outage": fewest, "min_longest_outage": longest.cells}
             for method, cells in paths.items():

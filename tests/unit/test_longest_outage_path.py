@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from sar_core.errors import ConfigError
 from sar_core.longest_outage_path import longest_run_cells, min_longest_outage_path
+from sar_core.reference_paths import min_outage_path
 
 MOVES = np.array([(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)])
 
@@ -70,3 +71,13 @@ def test_a_step_out_of_the_outage_and_back_breaks_a_run() -> None:
 def test_bad_outage_grid_is_refused() -> None:
     with pytest.raises(ConfigError, match="outage"):
         min_longest_outage_path(np.zeros((2, 2, 1), bool), np.zeros((2, 1, 1), bool), (0, 0, 0), (1, 1, 0))
+
+
+def test_a_given_fewest_outage_path_gives_the_same_optimum() -> None:
+    rng = np.random.default_rng(3)
+    occupied = np.zeros((6, 5, 2), dtype=bool)
+    outage = rng.random(occupied.shape) < 0.6
+    fewest = min_outage_path(occupied, outage, (0, 0, 0), (5, 4, 1))
+    own = min_longest_outage_path(occupied, outage, (0, 0, 0), (5, 4, 1))
+    given = min_longest_outage_path(occupied, outage, (0, 0, 0), (5, 4, 1), fewest)
+    assert own == given

@@ -13,9 +13,10 @@ State and search
     The state is (cell, r): r = the outage cells entered in a row so far (0 in a covered
     cell). A move into an outage cell makes r + 1, into a covered cell r = 0. For a bound L,
     a breadth-first search over the states with r <= L finds the fewest moves to the goal
-    under that bound, or that none exists; the least feasible L is found by bisection between
-    1 and the longest run of the fewest-outage path (``min_outage_path``, feasible by
-    construction; a path without outage is returned as it is). The search runs over walks,
+    under that bound, or that none exists; the least feasible L is found by galloping up from
+    1 (1, 2, 4, ...) and bisection, below the longest run of the fewest-outage path
+    (``min_outage_path``, feasible by construction; a path without outage is returned as it
+    is). The search runs over walks,
     not only simple paths: stepping out of an outage region into a covered cell and back in
     breaks a run, and may be the optimum.
 
@@ -96,19 +97,23 @@ def longest_run_cells(path: Sequence[Sequence[int]], outage: npt.NDArray[np.bool
 
 def min_longest_outage_path(
     occupied: npt.NDArray[np.bool_], outage: npt.NDArray[np.bool_],
-    start: Sequence[int], goal: Sequence[int],
+    start: Sequence[int], goal: Sequence[int], fewest: Sequence[Cell] | None = None,
 ) -> LongestOutagePath | None:
     """The path of the module docstring from ``start`` to ``goal``; None if the goal is unreachable.
 
-    ``outage`` is bool [nx, ny, nz] (True = below the outage threshold). Raises ConfigError for
-    a start or goal outside the grid or in an occupied cell (as ``min_outage_path``).
+    ``outage`` is bool [nx, ny, nz] (True = below the outage threshold). ``fewest`` is the
+    ``min_outage_path`` of the same query when the caller has it already (it bounds the search;
+    computed here otherwise). Raises ConfigError for a start or goal outside the grid or in an
+    occupied cell (as ``min_outage_path``).
     """
     shape = getattr(occupied, "shape", None)
     if not (isinstance(outage, np.ndarray) and outage.dtype == np.bool_ and outage.shape == shape):
         raise ConfigError("outage", getattr(outage, "shape", type(outage)), f"a bool array of shape {shape}")
-    fewest = min_outage_path(occupied, outage, start, goal, CONNECTIVITY)
     if fewest is None:
-        return None
+        fewest = min_outage_path(occupied, outage, start, goal, CONNECTIVITY)
+        if fewest is None:
+            return None
+    fewest = [tuple(int(v) for v in c) for c in fewest]  # type: ignore[misc]
     next_state, off_grid = cached_transitions(tuple(shape), CONNECTIVITY)
     nx, ny, nz = shape
     flat = [(int(c[0]) * ny + int(c[1])) * nz + int(c[2]) for c in (start, goal)]
@@ -128,10 +133,19 @@ def min_longest_outage_path(
 
     hi = longest_run_cells(fewest, outage)
     if hi == 0:
-        return LongestOutagePath(fewest, 0)  # no outage at all: the shortest such path
-    # Every path enters an outage cell (the fewest-outage one does), so no bound below 1 is feasible.
-    lo = 1
-    best = search(hi)
+        return LongestOutagePath(list(fewest), 0)  # no outage at all: the shortest such path
+    # Every path enters an outage cell (the fewest-outage one does), so no bound below 1 is
+    # feasible. The optimum is usually a run of 1-3 cells and a search costs its bound + 1 layers
+    # of the grid: gallop up from 1 (1, 2, 4, ...) before bisecting, instead of starting at hi.
+    lo, best, bound = 1, None, 1
+    while bound < hi:
+        best = search(bound)
+        if best is not None:
+            hi = bound
+            break
+        lo, bound = bound + 1, 2 * bound
+    if best is None:
+        best = search(hi)
     while lo < hi:
         mid = (lo + hi) // 2
         found = search(mid)

@@ -201,12 +201,13 @@ def _setup(method: str, scenario: Scenario, world: World, belief: tuple[npt.NDAr
     if paper:
         arbiter = dataclasses.replace(arbiter, mode="paper")
     estimate = scenario.section(RadioEstimateConfig, ESTIMATE_PREFIX)
+    motion = motion_from_flat(scenario.flat)
     t0 = time.perf_counter()
     coverage_agent = CoverageAgent(
-        world.occupied, world.takeoff_cell, belief[0], belief[1], coverage, estimate, world.grid.cell_size_m
+        world.occupied, world.takeoff_cell, belief[0], belief[1], coverage, estimate, world.grid.cell_size_m,
+        motion,
     )
     coverage_agent.train()
-    motion = motion_from_flat(scenario.flat)
     setup = MethodSetup(
         StrategicAgent.from_world(world, strategic, motion), coverage_agent, arbiter, guard=not paper
     )
@@ -271,7 +272,7 @@ def run_seed(scenario_name: str, seed: int, settings: BenchSettings) -> SeedRun:
         outage_cells = min_outage_path(world.occupied, outage, world.takeoff_cell, goal, motion=motion)
         if astar_cells is None or outage_cells is None:
             raise ConfigError("destination", goal, "a cell reachable from take-off")
-        longest = min_longest_outage_path(world.occupied, outage, world.takeoff_cell, goal)
+        longest = min_longest_outage_path(world.occupied, outage, world.takeoff_cell, goal, outage_cells)
         assert longest is not None  # min_outage_path reached the goal
         astar = _path_record(astar_cells, quality.value_db, cell_size_m)
         add("astar", goal, astar, astar)
