@@ -1,13 +1,14 @@
 """``sar-uav bench search``: team searches of the paper's worlds, connectivity-aware against blind (no ROS).
 
 For one scenario and seed k (the world and radio map of ``bench_paper.seed_world``: seed 0 is
-the shipped scenario) and a team of N UAVs (all taking off at the world's take-off cell):
+the shipped scenario), the south-west quarter of the region (``AREA_SHARE``) and a team of N
+UAVs (all taking off at the world's take-off cell):
 
 * ``aware``: ``plan_search`` with the link-loss rule (lane order, crossing direction and
   excursions into holes planned so that no outage stretch exceeds the timeout); each leg between
-  waypoints is the shortest path unless that path stays in outage longer than the timeout, then
-  the path through the fewest outage cells (``reference_paths.min_outage_path``): a stand-in for
-  the agents, which are flown by ``sar-uav search`` over DDS;
+  waypoints is the path through the fewest outage cells (``reference_paths.min_outage_path``),
+  or A* where that one is more than ``MAX_DETOUR`` times longer and A* keeps the rule: a
+  stand-in for the agents, which ``sar-uav search`` flies over DDS;
 * ``blind``: the same division and pattern without the rule (``respect_outage=False``), every
   leg the shortest path (A*).
 
@@ -53,7 +54,14 @@ TEAMS = (1, 2, 3)
 # The team that loses a UAV, the UAV it loses (team order), and the share seen when it does.
 LOST_TEAM, LOST_UAV, LOST_AT_SHARE = 3, 1, 0.30
 NS_PER_S = 1_000_000_000
-TARGET_STREAM = 14          # first word of the target draw's seed sequence: a stream of its own
+# The area searched: the south-west square of the region with this share of its sides (400 m of
+# the paper's 1 km, from the take-off corner towards the base station). One UAV covers it
+# within its endurance (some 5 km of lanes 37 m apart at 50 m above ground, plus the excursions
+# into holes); the whole square kilometre would take one UAV longer than its 25 minutes.
+AREA_SHARE = 0.4
+TARGET_STREAM = 14
+# Longest detour (path length over A*'s) an aware leg takes to stay covered when A* keeps the rule.
+MAX_DETOUR = 1.5          # first word of the target draw's seed sequence: a stream of its own
 
 
 @dataclass(frozen=True)
@@ -96,24 +104,33 @@ class SeenCache:
         return mask
 
 
-def aware_leg(
-    world: World, outage: npt.NDArray[np.bool_], max_outage_steps: int
-) -> Callable[[Cell, Cell], Any]:
-    """The aware leg: A*, unless it stays in outage more than ``max_outage_steps`` moves in a row."""
-    def leg(start: Cell, goal: Cell) -> list[Cell] | None:
-        path = shortest_path(world.occupied, start, goal)
-        if path is not None and _longest_run(path, outage) > max_outage_steps:
-            return min_outage_path(world.occupied, outage, start, goal) or path
-        return path
+Leg = Callable[[Cell, Cell, int], "list[Cell] | None"]
+
+
+def aware_leg(world: World, outage: npt.NDArray[np.bool_], max_outage_steps: int) -> Leg:
+    """The aware leg: the path through the fewest outage cells (among those the shortest), unless
+    it is more than ``MAX_DETOUR`` times longer than A* and A* keeps the link-loss rule (counting
+    the ``run_in`` moves the UAV is in outage already). Between two nearby waypoints the two are
+    as long, and the fewest-outage one takes the order of moves that stays covered (climb first,
+    then cross)."""
+    def leg(start: Cell, goal: Cell, run_in: int) -> list[Cell] | None:
+        fewest = min_outage_path(world.occupied, outage, start, goal)
+        shortest = shortest_path(world.occupied, start, goal)
+        if fewest is None or shortest is None:
+            return shortest
+        keeps_rule = _longest_run(shortest, outage, run_in) <= max_outage_steps
+        if len(fewest) > MAX_DETOUR * len(shortest) and keeps_rule:
+            return shortest
+        return fewest
     return leg
 
 
-def blind_leg(world: World) -> Callable[[Cell, Cell], Any]:
-    return lambda start, goal: shortest_path(world.occupied, start, goal)
+def blind_leg(world: World) -> Leg:
+    return lambda start, goal, _run_in: shortest_path(world.occupied, start, goal)
 
 
-def _longest_run(path: Sequence[Cell], outage: npt.NDArray[np.bool_]) -> int:
-    longest = run = 0
+def _longest_run(path: Sequence[Cell], outage: npt.NDArray[np.bool_], run_in: int = 0) -> int:
+    longest = run = run_in
     for cell in path[1:]:
         run = run + 1 if outage[cell] else 0
         longest = max(longest, run)
@@ -122,7 +139,7 @@ def _longest_run(path: Sequence[Cell], outage: npt.NDArray[np.bool_]) -> int:
 
 def fly(
     world: World, link_map: LinkQualityMap, plan: SearchPlan, config: SearchConfig,
-    leg: Callable[[Cell, Cell], list[Cell] | None], target: tuple[int, int], seen_of: SeenCache,
+    leg: Leg, target: tuple[int, int], seen_of: SeenCache,
     lose: tuple[int, float] | None = None,
 ) -> tuple[dict[str, Any], float | None]:
     """Fly ``plan`` step by step through a ``SearchMission``; its final progress (tracks included)
@@ -139,6 +156,8 @@ def fly(
     quality = link_map.value_db
     here = [tuple(int(v) for v in world.takeoff_cell)] * len(namespaces)
     paths: list[list[Cell]] = [[] for _ in namespaces]
+    outage = link_map.outage_mask()
+    runs = [0] * len(namespaces)            # moves in outage in a row, per UAV
 
     def report(u: int, t_ns: int) -> None:
         mission.pose(u, t_ns, grid.cell_center_m(here[u]), 0.0)
@@ -147,7 +166,7 @@ def fly(
     def take(u: int, goal: Cell | None) -> None:
         """Plan the legs to UAV ``u``'s next waypoints until one needs a move (or none is left)."""
         while goal is not None:
-            path = leg(here[u], goal)
+            path = leg(here[u], goal, runs[u])
             if path is not None and len(path) > 1:
                 paths[u] = list(path[1:])
                 return
@@ -169,6 +188,7 @@ def fly(
             if uav.state is not UavState.FLYING or not paths[u]:
                 continue
             here[u] = paths[u].pop(0)
+            runs[u] = runs[u] + 1 if outage[here[u]] else 0
             report(u, t_ns)
             if not paths[u] and uav.state is UavState.FLYING and uav.goal is not None:
                 arrived = {"state": "arrived", "goal": json.dumps(list(uav.goal))}
@@ -195,7 +215,8 @@ def run_world(scenario_name: str, seed: int, world_cases: Sequence[BenchCase]) -
     config = SearchConfig()
     seen_of = SeenCache(world, config.sensor)
     c = world.config
-    area = [(0.0, 0.0), (c.size_x_m, 0.0), (c.size_x_m, c.size_y_m), (0.0, c.size_y_m)]
+    x_m, y_m = AREA_SHARE * c.size_x_m, AREA_SHARE * c.size_y_m
+    area = [(0.0, 0.0), (x_m, 0.0), (x_m, y_m), (0.0, y_m)]
     takeoff = tuple(float(v) for v in world.grid.cell_center_m(world.takeoff_cell)[:2])
     outage = link_map.outage_mask() & ~world.occupied
     max_steps = int(config.link_loss_timeout_s * config.speed_mps / world.grid.cell_size_m)
@@ -223,6 +244,7 @@ def run_world(scenario_name: str, seed: int, world_cases: Sequence[BenchCase]) -
         runs.append({
             "scenario": case.scenario, "seed": case.seed, "uav_count": case.uavs, "method": case.method,
             "lost_uav": f"/uav{LOST_UAV + 1}" if case.lose else None, "lost_at_s": lost_at_s,
+            "area_xy_m": [list(p) for p in area],
             "sensor": {"fov_deg": config.sensor.fov_deg, "height_agl_m": config.sensor.height_agl_m,
                        "overlap": config.sensor.overlap},
             **progress, "wall_s": round(time.perf_counter() - started, 2),
@@ -291,6 +313,7 @@ def summarize(runs: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
             "time_to_95pct_s": _median([r["time_to_95pct_s"] for r in group]),
             "detection_time_s": _median([r["target"]["detection_time_s"] for r in group]),
             "notification_time_s": _median([r["target"]["notification_time_s"] for r in group]),
+            "notification_delay_s": _median([_delay(r["target"]) for r in group]),
             "failsafe_events": sum(u["failsafe_events"] for r in group for u in r["uavs"]),
             "longest_outage_s": max(u["longest_outage_s"] for r in group for u in r["uavs"]),
             "distance_km": _median([sum(u["distance_m"] for u in r["uavs"]) / 1000.0 for r in group]),
@@ -298,6 +321,13 @@ def summarize(runs: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
             "unsearchable": _median([r["unsearchable_without_failsafe"] for r in group]),
         })
     return rows
+
+
+def _delay(target: dict[str, Any]) -> float | None:
+    """How long the report waited on board for the link (s): notification - detection."""
+    if target["notification_time_s"] is None or target["detection_time_s"] is None:
+        return None
+    return round(target["notification_time_s"] - target["detection_time_s"], 3)
 
 
 def _cell(value: Any, digits: int = 1) -> str:
@@ -308,16 +338,17 @@ def _cell(value: Any, digits: int = 1) -> str:
 
 def markdown_table(rows: Sequence[dict[str, Any]], command: str) -> str:
     lines = [
-        "| scenario | UAVs | method | seen % (min) | T95 s | detect s | notify s | failsafes "
+        "| scenario | UAVs | method | seen % (min) | T95 s | detect s | notify s | wait s | failsafes "
         "| longest outage s | distance km | crashes | unsearchable |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['scenario']} | {r['uavs']} | {r['method']} | {_cell(r['seen_pct'])} "
             f"({_cell(r['min_seen_pct'])}) | {_cell(r['time_to_95pct_s'], 0)} "
             f"| {_cell(r['detection_time_s'], 0)} "
-            f"| {_cell(r['notification_time_s'], 0)} | {r['failsafe_events']} "
+            f"| {_cell(r['notification_time_s'], 0)} | {_cell(r['notification_delay_s'])} "
+            f"| {r['failsafe_events']} "
             f"| {_cell(r['longest_outage_s'])} | {_cell(r['distance_km'], 2)} | {r['crashes']} "
             f"| {_cell(r['unsearchable'], 0)} |"
         )

@@ -71,7 +71,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
         "search",
         help="team searches of the paper's worlds: connectivity-aware against blind lanes, 1-3 UAVs",
         description=(
-            "For each scenario and seed, teams of 1, 2 and 3 UAVs search the whole region with the "
+            "For each scenario and seed, teams of 1, 2 and 3 UAVs search the region's south-west "
+            "square (bench_search.AREA_SHARE of each side) with the "
             "connectivity-aware plan and legs and with the blind lanes (same division, A* legs), and a "
             "team of 3 that loses a UAV at 30 %% seen; flights are simulated without ROS through the "
             "search_planner's mission monitor. Prints the table and the issue's targets (docs/search.md)."
