@@ -35,5 +35,6 @@ def test_another_process_gets_another_id(tmp_path: Path) -> None:
         from domain_ids import claim_free_domain_id
         print(claim_free_domain_id(30, 31, Path({str(tmp_path)!r}))[0])
     """)
-    theirs = int(subprocess.run([sys.executable, "-c", script], check=True, capture_output=True, text=True).stdout)
+    other = subprocess.run([sys.executable, "-c", script], check=True, capture_output=True, text=True)
+    theirs = int(other.stdout)
     assert {mine, theirs} == {30, 31}
