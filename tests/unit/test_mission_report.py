@@ -3,6 +3,7 @@ and the PNG."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -230,6 +231,7 @@ def test_default_goal_is_the_farthest_reachable_cell_lowest_first() -> None:
 def test_mission_spec_gives_every_node_the_scenario_file_namespace_and_overrides(tmp_path: Path) -> None:
     class FakeScenario:
         path = tmp_path / "s.yaml"
+        flat = {"radio.sites_file": "/scenarios/sites/net.csv"}  # as load_scenario resolved it
 
     spec = MissionSpec(FakeScenario(), (1.0, 2.0, 3.0), "/uav2",  # type: ignore[arg-type]
                        parameters={"uav_sim": {"sim.publish_clock": False}})
@@ -239,5 +241,30 @@ def test_mission_spec_gives_every_node_the_scenario_file_namespace_and_overrides
         args = " ".join(launch.ros_args)
         assert f"--params-file {tmp_path / 's.yaml'}" in args and "-r __ns:=/uav2" in args
         assert "-p use_sim_time:=true" in args
+        assert "-p radio.sites_file:=/scenarios/sites/net.csv" in args
         assert ("sim.publish_clock:=false" in args) == (launch.executable == "uav_sim")
     assert np.array_equal(spec.goal_m, (1.0, 2.0, 3.0))
+
+
+def test_the_report_has_the_vehicles_link_figures_and_counts_outage_by_sinr_in_a_network() -> None:
+    world = small_world()
+    network = dataclasses.replace(radio_map_of(world).config, sites_file="net.csv", sinr_threshold_db=-6.0)
+    radio_map = dataclasses.replace(radio_map_of(world), config=network)
+    cells = [[0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 0, 0]]
+    sinr = [2.0, -7.0, -6.5, 1.0]   # what the trace keeps in a network: the SINR
+    arbiter = {**arbiter_status(cells, sinr), "state": "failsafe"}
+    sim = {"handovers": "3", "ping_pongs": "1", "longest_outage_s": "5.3", "failsafe_events": "1",
+           "failsafe": "rtl", "link_loss_action": "rtl"}
+    report = build_report(
+        scenario="net", namespace="", world=world, radio_map=radio_map, goal_m=[35.0, 5.0, 5.0],
+        goal_cell=(3, 0, 0), steps=flown_steps(traced(world, cells, sinr), arbiter), arbiter=arbiter,
+        strategic={}, sim=sim, outcome="failsafe", error="", times=TIMES, speed_factor=10.0,
+    )
+    quantity = (report["link_quantity"], report["outage_threshold_db"], report["outage_steps"])
+    assert quantity == ("sinr_db", -6.0, 2)
+    assert (report["handovers"], report["ping_pongs"], report["longest_outage_s"]) == (3, 1, 5.3)
+    assert (report["failsafe_events"], report["failsafe"], report["outcome"]) == (1, "rtl", "failsafe")
+    text = "\n".join(summary_lines(report))
+    assert "SINR threshold -6 dB" in text and "1 failsafe events (action rtl, engaged rtl)" in text
+    plain = report_for(world, cells, [12.0, 4.0, 15.0, 20.0])
+    assert (plain["link_quantity"], plain["failsafe_events"], plain["failsafe"]) == ("snr_db", 0, "")

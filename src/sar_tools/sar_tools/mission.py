@@ -107,6 +107,14 @@ class MissionSpec:
     one_process: bool = False
 
     @property
+    def resolved_files(self) -> dict[str, str]:
+        """The scenario's network file as ``load_scenario`` resolved it (beside the scenario file):
+        a node given the file with ``--params-file`` would read a relative path from its own
+        working directory."""
+        path = self.scenario.flat.get("radio.sites_file")
+        return {"radio.sites_file": path} if isinstance(path, str) and path else {}
+
+    @property
     def vehicle_node(self) -> str:
         """The process whose end ends the mission: the vehicle's node, or the one-process stack."""
         return ONE_PROCESS_NODE[1] if self.one_process else self.nodes[0][1]
@@ -121,7 +129,7 @@ class MissionSpec:
     def launches(self) -> list[NodeLaunch]:
         launches = [self._one_process_launch()] if self.one_process else []
         for package, executable in () if self.one_process else self.nodes:
-            overrides = {**self.common, **self.parameters.get(executable, {})}
+            overrides = {**self.common, **self.resolved_files, **self.parameters.get(executable, {})}
             args = ros_arguments(self.scenario.path, self.namespace, overrides)
             launches.append(NodeLaunch(package, executable, args))
         if self.ground_domain_id is not None:
