@@ -13,6 +13,7 @@ from sar_core.motion import MotionConfig, motion_from_flat, move_costs, move_dur
 from sar_core.reference_paths import min_outage_path, path_length_m, shortest_path
 from sar_core.rollout import greedy_rollout
 from sar_core.world import World, WorldConfig
+from sar_coverage.coverage_agent import CoverageAgent, CoverageConfig
 from sar_planner.strategic_agent import StrategicAgent, StrategicConfig
 from sar_sim.uav_sim import SimConfig, UavSim, UavState
 
@@ -111,3 +112,18 @@ def test_the_strategic_rewards_pay_for_a_slow_climb_and_learn_the_fastest_path()
     assert flight.arrived
     assert flight.flight_time_s == pytest.approx(path_time_s(best, 10.0, M30T))
     assert Grid(GridConfig()).cell_size_m == 10.0
+
+
+def test_the_coverage_goal_table_pays_its_step_penalty_per_level_move_time() -> None:
+    occupied = wall_world()
+    snr = np.full(occupied.shape, 30.0)
+    config = CoverageConfig(goal_episodes=50)
+    slow = CoverageAgent(occupied, (0, 0, 0), snr, 10.0, config, motion=M30T)
+    plain = CoverageAgent(occupied, (0, 0, 0), snr, 10.0, config)
+    for agent in (slow, plain):
+        agent.set_goal((8, 0, 0))
+    s = slow.grid.flat_index((0, 0, 0))
+    r_slow, r_plain = slow.reward_table(), plain.reward_table()
+    assert r_plain[s, Action.PLUS_Z] == config.step_penalty
+    assert r_slow[s, Action.PLUS_Z] == pytest.approx(2.5 * config.step_penalty)   # 10 m at 6 m/s vs 15 m/s
+    assert r_slow[s, Action.PLUS_X] == r_plain[s, Action.PLUS_X] == config.step_penalty

@@ -81,6 +81,7 @@ from sar_core.actions import check_connectivity
 from sar_core.corridor import corridor_mask
 from sar_core.errors import ConfigError
 from sar_core.grid import Cell, Grid, GridConfig
+from sar_core.motion import MotionConfig, slowdowns
 from sar_core.params import spec, to_flat
 from sar_core.qlearning import EpisodeStats, QLearningConfig, greedy_action, run_episodes
 from sar_core.reference_paths import free_component
@@ -317,6 +318,8 @@ class CoverageAgent:
         config: rewards and hyperparameters.
         estimate_config: how measurements correct the predicted map.
         cell_size_m: grid cell edge, metres.
+        motion: the vehicle's speed limits; the goal table's ``step_penalty`` is paid per level-move
+            time, so a climb slower than cruise costs ``1 + slowdown`` of it (None: every move 1).
     """
 
     def __init__(
@@ -328,6 +331,7 @@ class CoverageAgent:
         config: CoverageConfig | None = None,
         estimate_config: RadioEstimateConfig | None = None,
         cell_size_m: float = 10.0,
+        motion: MotionConfig | None = None,
     ) -> None:
         if not (isinstance(occupied, np.ndarray) and occupied.dtype == np.bool_ and occupied.ndim == 3):
             raise ConfigError(
@@ -355,6 +359,8 @@ class CoverageAgent:
         if not (self.grid.contains_cell(takeoff_cell) and not self.occupied[tuple(takeoff_cell)]):
             raise ConfigError("takeoff_cell", takeoff_cell, f"a free cell inside the grid {self.shape}")
         self.takeoff_cell: Cell = tuple(int(c) for c in takeoff_cell)  # type: ignore[assignment]
+        # Move time of every action in level moves (sar_core.motion): the goal table's step cost.
+        self._step_factor = 1.0 + slowdowns(self.config.connectivity, motion)  # [A]
 
         base_next, off_grid = cached_transitions(self.shape, self.config.connectivity)
         self.blocked = off_grid | self.occupied_flat[base_next]     # [S, A]: stays in place
@@ -383,11 +389,12 @@ class CoverageAgent:
         radio_map: Any,
         config: CoverageConfig | None = None,
         estimate_config: RadioEstimateConfig | None = None,
+        motion: MotionConfig | None = None,
     ) -> CoverageAgent:
         """The agent for a ``World`` and its ``RadioMap`` (band and threshold from ``radio_map.config``)."""
         return cls(
             world.occupied, world.takeoff_cell, radio_map.snr_db, radio_map.config.snr_threshold_db,
-            config, estimate_config, world.grid.cell_size_m,
+            config, estimate_config, world.grid.cell_size_m, motion,
         )
 
     # ------------------------------------------------------------------- the MDPs
@@ -397,14 +404,17 @@ class CoverageAgent:
             return np.asarray(self.estimate.snr_db.ravel()[index] >= self.snr_threshold_db)
 
     def _entry_reward(
-        self, target: npt.NDArray[np.integer], covered: npt.NDArray[np.bool_], goal: int, outage_reward: float
+        self, target: npt.NDArray[np.integer], covered: npt.NDArray[np.bool_], goal: int,
+        outage_reward: float, step_factor: npt.NDArray[np.float64] | float = 1.0,
     ) -> npt.NDArray[np.float64]:
-        """Reward of the unblocked moves into the states ``target`` (see the module's table)."""
+        """Reward of the unblocked moves into the states ``target`` (see the module's table);
+        ``step_factor`` (broadcast to ``target``) is each move's time in level moves."""
         cfg = self.config
         if goal < 0:
             return np.where(covered[target], cfg.covered_reward, outage_reward)
         outage = np.where(covered[target], 0.0, outage_reward)
-        return cfg.step_penalty + outage + np.where(target == goal, cfg.destination_reward, 0.0)
+        arrival = np.where(target == goal, cfg.destination_reward, 0.0)
+        return cfg.step_penalty * step_factor + outage + arrival
 
     def _mdp_of(
         self, covered: npt.NDArray[np.bool_], goal: int, outage_reward: float,
@@ -416,7 +426,7 @@ class CoverageAgent:
         blocked = cfg.blocked_penalty if goal < 0 else cfg.step_penalty + cfg.blocked_penalty
         gamma = cfg.gamma if goal < 0 else cfg.goal_gamma
         if inside is None:
-            entering = self._entry_reward(self.next_state, covered, goal, outage_reward)
+            entering = self._entry_reward(self.next_state, covered, goal, outage_reward, self._step_factor)
             reward = np.ascontiguousarray(np.where(self.blocked, blocked, entering), dtype=np.float32)
             terminal = np.ascontiguousarray((self.next_state == goal) & ~self.blocked)
             return _Mdp(reward, terminal, float(gamma), goal, float(outage_reward))
@@ -426,7 +436,7 @@ class CoverageAgent:
         reward = np.full(self.next_state.shape, exit_reward, dtype=np.float32)
         terminal = np.ones(self.next_state.shape, dtype=np.bool_)
         next_state, moved = self.next_state[rows], ~self.blocked[rows]
-        entering = self._entry_reward(next_state, covered, goal, outage_reward)
+        entering = self._entry_reward(next_state, covered, goal, outage_reward, self._step_factor)
         reward[rows] = np.where(moved, entering, blocked)
         terminal[rows] = (next_state == goal) & moved
         return _Mdp(reward, terminal, float(gamma), goal, float(outage_reward), inside, float(exit_reward))
@@ -743,7 +753,9 @@ class CoverageAgent:
         moving = ~self.blocked[s, a] & (True if mdp.inside is None else mdp.inside[s])
         s, a = s[moving], a[moving]
         target = self.next_state[s, a]
-        mdp.reward[s, a] = self._entry_reward(target, self._covered, mdp.goal, mdp.outage_reward)
+        mdp.reward[s, a] = self._entry_reward(
+            target, self._covered, mdp.goal, mdp.outage_reward, self._step_factor[a]
+        )
         self._queued[s] = True
 
     def observe(self, cell: Cell, snr_db: float) -> ObserveResult:

@@ -46,6 +46,8 @@ from sar_core.actions import action_names
 from sar_core.errors import ConfigError
 from sar_core.grid import Cell
 from sar_core.link_quality import link_quality_map
+from sar_core.motion import PREFIX as MOTION_PREFIX
+from sar_core.motion import MotionConfig
 from sar_core.params import check_fields, spec, to_flat
 from sar_core.qtable_store import QTableStore, StoreError
 from sar_core.radio_map import RadioConfig
@@ -112,6 +114,8 @@ class CoverageNode(Node):
             ConfigSection(WorldConfig, "world.", read_only=True),
             ConfigSection(RadioConfig, "radio.", read_only=True),
             ConfigSection(CoverageConfig, CoverageConfig.PREFIX, read_only=True),
+            # The vehicle's climb and descent limits: the goal table's move costs.
+            ConfigSection(MotionConfig, MOTION_PREFIX, read_only=True),
             ConfigSection(RadioEstimateConfig, ESTIMATE_PREFIX, read_only=True),
             ConfigSection(StoreConfig, "store.", read_only=True),
             ConfigSection(OnlineConfig, ONLINE_PREFIX),
@@ -128,7 +132,7 @@ class CoverageNode(Node):
         self.agent = CoverageAgent(
             self.world.occupied, self.world.takeoff_cell, quality.value_db, quality.threshold_db,
             self.params.get(CoverageConfig), self.params.get(RadioEstimateConfig),
-            self.world.grid.cell_size_m,
+            self.world.grid.cell_size_m, self.params.get(MotionConfig),
         )
         self.action_names = action_names(self.agent.config.connectivity)
         self._pairer: StampPairer[Cell, float] = StampPairer(self.params.get(OnlineConfig).pairing_window)

@@ -201,12 +201,13 @@ def _setup(method: str, scenario: Scenario, world: World, belief: tuple[npt.NDAr
     if paper:
         arbiter = dataclasses.replace(arbiter, mode="paper")
     estimate = scenario.section(RadioEstimateConfig, ESTIMATE_PREFIX)
+    motion = motion_from_flat(scenario.flat)
     t0 = time.perf_counter()
     coverage_agent = CoverageAgent(
-        world.occupied, world.takeoff_cell, belief[0], belief[1], coverage, estimate, world.grid.cell_size_m
+        world.occupied, world.takeoff_cell, belief[0], belief[1], coverage, estimate, world.grid.cell_size_m,
+        motion,
     )
     coverage_agent.train()
-    motion = motion_from_flat(scenario.flat)
     setup = MethodSetup(
         StrategicAgent.from_world(world, strategic, motion), coverage_agent, arbiter, guard=not paper
     )
