@@ -1,7 +1,14 @@
 """Pose-to-setpoint decision latency over DDS, and the wall time of a default mission; prints figures.
 
 Run: scripts/in-workspace python benchmarks/bench_decision_latency.py [--decisions N] [--scenario NAME]
+         [--variants processes/single,processes/events,one-process/single,one-process/events]
          [--back-to-back] [--skip-mission]
+
+Variants (all four by default, in one run after the baselines): the nodes as four processes
+(``processes``) or as components of one (``one-process``, ``sar-uav mission --one-process``),
+each spun by rclpy's ``SingleThreadedExecutor`` (``single``) or ``EventsExecutor``
+(``events``; ``SAR_UAV_EXECUTOR``). For each, the CPU time (user + sys, /proc/<pid>/stat) of
+every node process over the measurement, per minute of simulated flight.
 
 Latency, in flight (the figure of record): the four nodes of a mission run as their own
 processes (from the colcon install, as ``sar-uav mission`` starts them, at the default speed
@@ -33,6 +40,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import subprocess
 import sys
@@ -52,10 +60,12 @@ from sar_core.reachability import reachable_mask
 from sar_core.scenario import load_scenario
 from sar_core.world import build_world
 from sar_ros.encoding import encode_link, encode_pose, ns_to_stamp, position_of, stamp_to_ns
+from sar_ros.node_main import EXECUTOR_ENV
 from sar_ros.qos import COMMAND_QOS, SENSOR_QOS
 from sar_tools.mission import MissionSpec, default_goal_cell
 from sar_tools.mission_client import GOAL_SUBSCRIBERS
 from sar_tools.mission_runner import NodeGroup, NodeLaunch, ros_arguments
+from sar_tools.node_cpu import cpu_seconds, per_flight_minute, share_of_one_core_at_speed_factor_1
 from sensor_msgs.msg import JointState
 
 NAMESPACE = f"/bench_latency_{os.getpid()}"
@@ -63,6 +73,7 @@ AGENTS = (
     ("sar_planner", "strategic_agent"), ("sar_coverage", "coverage_agent"), ("sar_arbiter", "arbiter"),
 )
 READY_TIMEOUT_S = 120.0
+VARIANTS = ("processes/single", "processes/events", "one-process/single", "one-process/events")
 POSES_KEPT = 1000            # recent pose arrival times kept for pairing
 RESEND_AFTER_S = 0.5          # no setpoint yet (a table is training): send the pose again
 FINAL_STATES = {"arrived", "crashed", "timed_out", "stuck"}
@@ -97,6 +108,7 @@ class Listener(Node):
         super().__init__("bench_listener", namespace=NAMESPACE)
         self.world, self.goals = world, list(goals)
         self.pose_at: dict[int, float] = {}
+        self.last_pose_sim_ns = 0
         self.latencies_s: list[float] = []
         self.first_of_flight = True
         self.flights = 0
@@ -111,7 +123,8 @@ class Listener(Node):
             self.states[status.name] = next((kv.value for kv in status.values if kv.key == "state"), "")
 
     def _on_pose(self, msg: PoseStamped) -> None:
-        self.pose_at[stamp_to_ns(msg.header.stamp)] = time.monotonic()
+        self.last_pose_sim_ns = stamp_to_ns(msg.header.stamp)
+        self.pose_at[self.last_pose_sim_ns] = time.monotonic()
         while len(self.pose_at) > POSES_KEPT:
             self.pose_at.pop(next(iter(self.pose_at)))
 
@@ -131,12 +144,17 @@ class Listener(Node):
         self.flights += 1
 
 
-def measure_in_flight(scenario_name: str, decisions: int, log_dir: Path) -> np.ndarray:
-    """Pose -> setpoint latencies (s) of real missions, goal after goal."""
+def measure_in_flight(
+    scenario_name: str, decisions: int, log_dir: Path, variant: str = VARIANTS[0]
+) -> tuple[np.ndarray, dict[str, float], float]:
+    """Pose -> setpoint latencies (s) of real missions, goal after goal; the CPU seconds of each
+    node process from the first goal to the last decision, and the sim seconds flown meanwhile."""
+    layout, executor_name = variant.split("/")
     scenario = load_scenario(scenario_name)
     world = build_world(scenario.world)
     goals = [default_goal_cell(world, reachable_mask(world)), world.takeoff_cell]
-    spec = MissionSpec(scenario, (0.0, 0.0, 0.0), NAMESPACE)
+    spec = MissionSpec(scenario, (0.0, 0.0, 0.0), NAMESPACE, one_process=layout == "one-process")
+    os.environ[EXECUTOR_ENV] = executor_name         # the node processes inherit it
     group = NodeGroup.of_launches(spec.launches(), log_dir)
     group.start()
     rclpy.init()
@@ -150,6 +168,9 @@ def measure_in_flight(scenario_name: str, decisions: int, log_dir: Path) -> np.n
             if time.monotonic() > deadline or group.exited():
                 raise SystemExit(f"nodes not ready (logs in {log_dir})")
             executor.spin_once(timeout_sec=0.05)
+        pids = {p.name: p.process.pid for p in group.processes}
+        cpu_before = {name: cpu_seconds(pid) for name, pid in pids.items()}
+        sim_before = listener.last_pose_sim_ns
         listener.send_goal()
         while len(listener.latencies_s) < decisions:
             if group.exited():
@@ -159,13 +180,15 @@ def measure_in_flight(scenario_name: str, decisions: int, log_dir: Path) -> np.n
                 if listener.states["arbiter"] != "arrived":
                     raise SystemExit(f"flight {listener.flights} ended {listener.states['arbiter']}")
                 listener.send_goal()
+        cpu = {name: cpu_seconds(pid) - cpu_before[name] for name, pid in pids.items()}
+        sim_s = (listener.last_pose_sim_ns - sim_before) / 1e9 if sim_before else math.nan
     finally:
         executor.shutdown(timeout_sec=0.0)
         listener.destroy_node()
         rclpy.try_shutdown()
         group.stop()
     print(f"  ({listener.flights} flights)")
-    return np.asarray(listener.latencies_s)
+    return np.asarray(listener.latencies_s), cpu, sim_s
 
 
 class Vehicle(Node):
@@ -347,17 +370,36 @@ def main() -> None:
     parser.add_argument("--scenario", default="1800mhz-15pct")
     parser.add_argument("--back-to-back", action="store_true", help="also the stress figure (no uav_sim)")
     parser.add_argument("--skip-mission", action="store_true")
+    parser.add_argument("--variants", default=",".join(VARIANTS),
+                        help="node layouts and executors to measure, comma-separated (default: all of "
+                             + ", ".join(VARIANTS) + ")")
     args = parser.parse_args()
+    variants = args.variants.split(",")
+    if not variants or any(v not in VARIANTS for v in variants):
+        parser.error(f"--variants: got {args.variants!r}; accepted: a comma-separated subset of "
+                     + ", ".join(VARIANTS))
     print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} (1 min)")
     for relays, path in ((1, "pose -> relay -> setpoint"), (2, "pose -> relay -> relay -> setpoint")):
         with tempfile.TemporaryDirectory() as log_dir:
             baseline = measure_baseline(args.decisions, Path(log_dir), relays)
         print_latency(f"baseline: {relays} relay process(es), {path}", baseline)
-    with tempfile.TemporaryDirectory() as log_dir:
-        latencies = measure_in_flight(args.scenario, args.decisions, Path(log_dir))
-    p99 = print_latency(f"decision latency in flight, pose -> setpoint over DDS, {args.scenario}", latencies)
-    print(f"  target p99 < 10 ms: {'met' if p99 < 10.0 else 'NOT met'}; "
-          f"load average now {os.getloadavg()[0]:.1f}")
+    summary = []
+    for variant in variants:
+        with tempfile.TemporaryDirectory() as log_dir:
+            latencies, cpu, sim_s = measure_in_flight(args.scenario, args.decisions, Path(log_dir), variant)
+        p99 = print_latency(f"decision latency in flight, pose -> setpoint over DDS, {args.scenario}, "
+                            f"{variant}", latencies)
+        total = sum(cpu.values())
+        share = share_of_one_core_at_speed_factor_1(total, sim_s)
+        print(f"  target p99 < 5 ms: {'met' if p99 < 5.0 else 'NOT met'}; load average now "
+              f"{os.getloadavg()[0]:.1f}; CPU (user + sys) over {sim_s:.0f} s of sim flight: "
+              + ", ".join(f"{name} {c:.2f} s" for name, c in cpu.items())
+              + f"; stack {total:.2f} s = {share:.1%} of one core at speed factor 1")
+        p50, p90 = np.percentile(latencies * 1e3, [50, 90])
+        summary.append((variant, p50, p90, p99, per_flight_minute(total, sim_s), share))
+    print("variant               p50 ms  p90 ms  p99 ms  stack CPU s / flight min  share of a core at x1")
+    for variant, p50, p90, p99, per_min, share in summary:
+        print(f"{variant:<20} {p50:7.2f} {p90:7.2f} {p99:7.2f} {per_min:25.2f} {share:22.1%}")
     if args.back_to_back:
         with tempfile.TemporaryDirectory() as log_dir:
             stress = measure_back_to_back(args.scenario, args.decisions, Path(log_dir))

@@ -1,5 +1,6 @@
 """``sar-uav mission --one-process --executor events``: the four nodes in one process, one
-EventsExecutor, over real DDS to the goal (the small world, so it takes seconds)."""
+EventsExecutor, over real DDS to the goal (the small world, so it takes seconds), and the CPU
+the process paid in the report."""
 
 from __future__ import annotations
 
@@ -27,6 +28,10 @@ def test_one_process_mission_with_the_events_executor_arrives(tmp_path: Path) ->
     assert result.returncode == 0, result.stdout + result.stderr
     report = json.loads((tmp_path / "r.json").read_text())
     assert report["outcome"] == "arrived" and report["crashes"] == 0
+    # The CPU the node process paid (user + sys), in the report and its summary.
+    cpu = report["cpu"]
+    assert list(cpu["per_node_s"]) == ["uav_stack"] and cpu["stack_s"] == cpu["per_node_s"]["uav_stack"] > 0.0
+    assert cpu["per_flight_minute_s"] > 0.0 and "  cpu            uav_stack " in result.stdout
     # One node process: its log holds every node's lines, and it spun them on one EventsExecutor.
     assert sorted(p.name for p in logs.glob("*.log")) == ["uav_stack.log"]
     log = (logs / "uav_stack.log").read_text(errors="replace")

@@ -64,6 +64,7 @@ from sar_tools.mission_report import (
     write_json,
 )
 from sar_tools.mission_runner import NodeStartError, RestartPolicy, StopRequested, stop_on_signals
+from sar_tools.node_cpu import cpu_line, cpu_report, cpu_seconds
 
 EXIT_ARRIVED = 0
 EXIT_NOT_ARRIVED = 1
@@ -232,6 +233,7 @@ def run(args: argparse.Namespace) -> int:
     outcome, error, startup_s = NO_RESULT, "", 0.0
     ground: dict[str, Any] | None = None
     statuses: dict[str, dict[str, str]] = {}
+    cpu_s: dict[str, float] = {}
     context = None
     try:
         with stop_on_signals():
@@ -249,6 +251,7 @@ def run(args: argparse.Namespace) -> int:
                 statuses = {n: mission.status(n) for n in (ARBITER_NODE, STRATEGIC_NODE, spec.vehicle_node)}
                 ground = mission.ground_report()
                 flight_end = mission.ended_at or time.monotonic()
+                cpu_s = {p.name: cpu_seconds(p.process.pid) for p in mission.group.processes}
                 mission.stop()
                 recording = recorder.stop() if recorder is not None else None
                 if context is not None:
@@ -278,7 +281,8 @@ def run(args: argparse.Namespace) -> int:
     )
     report["vehicle"] = vehicle_report(args.mavlink, statuses.get(spec.vehicle_node, {}))
     report["ground"] = ground
-    print("\n".join([*summary_lines(report), vehicle_line(report["vehicle"])]))
+    report["cpu"] = cpu_report(cpu_s, report["flight_time_sim_s"])
+    print("\n".join([*summary_lines(report), vehicle_line(report["vehicle"]), cpu_line(report["cpu"])]))
     if ground is not None:
         print(ground_line(ground))
     if recording is not None:
