@@ -30,7 +30,10 @@ from sar_core.world import build_world
 CROP = {"size_x_m": 2000.0, "size_y_m": 2000.0, "takeoff_xy_m": [1875.0, 125.0], "bs_xy_m": [525.0, 925.0]}
 SPEED_FACTOR = 100.0
 GOAL_MOVES = 24
-MISSION_TIMEOUT_S = 90.0
+# Deadlines for a loaded 2-core machine (load average 20+ in the shared CI); an idle one flies
+# the mission in well under a fifth of them.
+MISSION_TIMEOUT_S = 120.0
+READY_TIMEOUT_S = 90.0
 
 
 @pytest.fixture(scope="module")
@@ -52,8 +55,9 @@ def ridge_flight(
     result = subprocess.run(
         [sys.executable, "-m", "sar_tools.cli", "mission", "--scenario", str(scenario),
          "--namespace", f"/ridge_{os.getpid()}", "--speed-factor", str(SPEED_FACTOR),
-         "--goal", *map(str, goal_m), "--json", str(report), "--timeout-s", str(MISSION_TIMEOUT_S)],
-        capture_output=True, text=True, timeout=MISSION_TIMEOUT_S + 60,
+         "--goal", *map(str, goal_m), "--json", str(report), "--timeout-s", str(MISSION_TIMEOUT_S),
+         "--ready-timeout-s", str(READY_TIMEOUT_S)],
+        capture_output=True, text=True, timeout=MISSION_TIMEOUT_S + READY_TIMEOUT_S + 30,
     )
     return scenario, result, report
 
