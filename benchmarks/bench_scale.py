@@ -202,10 +202,13 @@ class MemorySampler(threading.Thread):
         self.sample()
 
 
-def stack_figures(scenario: Scenario, log_dir: Path, cache_dir: str) -> dict[str, Any]:
+def stack_figures(
+    scenario: Scenario, log_dir: Path, cache_dir: str, one_process: bool = False
+) -> dict[str, Any]:
     """Start-up, goal -> first setpoint and memory of the four node processes over DDS.
 
-    The nodes share their radio map through ``cache_dir`` (``""``: each computes its own).
+    The nodes share their radio map through ``cache_dir`` (``""``: each computes its own);
+    ``one_process``: the four nodes are components of one process (``--one-process``).
     """
     import rclpy
     from geometry_msgs.msg import PoseStamped
@@ -220,7 +223,7 @@ def stack_figures(scenario: Scenario, log_dir: Path, cache_dir: str) -> dict[str
     goal = default_goal_cell(world, reachable_mask(world))
     goal_m = tuple(float(v) for v in world.grid.cell_center_m(goal))
     os.environ[CACHE_DIR_ENV] = cache_dir      # the node processes inherit it
-    mission = Mission(MissionSpec(scenario, goal_m), log_dir)
+    mission = Mission(MissionSpec(scenario, goal_m, one_process=one_process), log_dir)
     context = new_context()
     executor = SingleThreadedExecutor(context=context)
     setpoints: list[float] = []
@@ -337,6 +340,9 @@ def main(argv: list[str] | None = None) -> int:
                         help=f"scenario name or file to cut to each size (default {SCENARIO})")
     parser.add_argument("--destinations", type=int, default=0, metavar="N",
                         help="also fly the strategic tables of N random destinations (default 0: none)")
+    parser.add_argument("--one-process", action="store_true",
+                        help="run the stack's four nodes as components of one process (sar-uav mission "
+                             "--one-process)")
     parser.add_argument("--json", metavar="PATH", help="write the figures (JSON) here")
     args = parser.parse_args(argv)
     try:
@@ -365,12 +371,15 @@ def main(argv: list[str] | None = None) -> int:
                 row["destinations"] = destination_figures(scenario, args.destinations)
             if not args.no_stack:
                 cache_dir = str(directory / f"cache-{size_km:g}km") if args.cache == "on" else ""
-                row["stack"] = stack_figures(scenario, directory / f"logs-{size_km:g}km", cache_dir)
+                row["stack"] = stack_figures(scenario, directory / f"logs-{size_km:g}km", cache_dir,
+                                             args.one_process)
             rows.append(row)
             print(f"  measured {size_km:g} km: {json.dumps(row, default=str)}", file=sys.stderr)
     load_after = Path("/proc/loadavg").read_text().split()[:3]
-    print(f"bench scale: scenario {args.scenario}, radio map cache {args.cache}, {os.cpu_count()} cores, "
-          f"load average {' '.join(load_before)} before, {' '.join(load_after)} after")
+    layout = "one process" if args.one_process else "one process per node"
+    print(f"bench scale: scenario {args.scenario}, {layout}, radio map cache {args.cache}, "
+          f"{os.cpu_count()} cores, load average {' '.join(load_before)} before, "
+          f"{' '.join(load_after)} after")
     print(table(rows))
     if args.json:
         Path(args.json).write_text(json.dumps({"load_before": load_before, "load_after": load_after,
