@@ -12,7 +12,7 @@ from pathlib import Path
 from helpers.small_scenario import write_small_scenario
 
 SPEED_FACTOR = 20.0
-MISSION_TIMEOUT_S = 60.0
+MISSION_TIMEOUT_S = 90.0           # as tests/ros/test_mission.py: the machine may be loaded
 NODES = ("uav_sim", "strategic_agent", "coverage_agent", "arbiter")
 
 
