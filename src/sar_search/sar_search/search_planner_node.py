@@ -98,6 +98,7 @@ class SearchPlannerNode(Node):
         self._started_wall_s = time.monotonic()
         self._coverage_published = -1
         self._last_tick_s = time.monotonic()
+        self._final_published = False
 
         self._status_pub = self.create_publisher(DiagnosticArray, STATUS_TOPIC, LATCHED_QOS)
         self._coverage_pub = self.create_publisher(OccupancyGrid, COVERAGE_TOPIC, LATCHED_QOS)
@@ -152,6 +153,7 @@ class SearchPlannerNode(Node):
         self.mission = self._new_mission()
         self.state, self.reason = WAITING_UAVS, ""
         self._started_wall_s = time.monotonic()
+        self._final_published, self._coverage_published = False, -1
         self.get_logger().info(f"area of {len(self.area)} vertices received")
         self._publish_status()
 
@@ -206,6 +208,9 @@ class SearchPlannerNode(Node):
             if lost:
                 self._publish_plans()
             self._end_if_finished()
+        if self.state in (DONE, FAILED) and self._final_published:
+            return   # the final status (tracks included) is latched: nothing changes any more
+        self._final_published = self.state in (DONE, FAILED)
         self._publish_coverage()
         self._publish_status()
 
