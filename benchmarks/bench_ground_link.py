@@ -4,8 +4,9 @@ Starts uav_sim (the 200 x 200 m small world over a paper scenario, hovering at t
 ground_link in this run's ROS domain, and a GroundObserver (the mission runner's) in the ground
 domain; for each speed factor it counts, over ``--sim-s`` seconds of sim time, the telemetry
 delivered against the link's up time, the pose age p50/p99 at the ground (sim ms), and the CPU
-time of ground_link per wall second. An outage of ``--outage-s`` (sim) is forced in the middle
-with uav_sim's ``sim.bs_power_drop_db``.
+time of ground_link per wall second. A second observer in the UAV's own domain measures the
+same pose age without the bridge (``direct_pose_age_ms_*``): the share of the machine and DDS.
+An outage of ``--outage-s`` (sim) is forced in the middle with uav_sim's ``sim.bs_power_drop_db``.
 
     scripts/in-workspace python benchmarks/bench_ground_link.py --speed-factors 1,10,20
 """
@@ -67,12 +68,15 @@ def run(speed: float, scenario: Path, ground_domain: int, sim_s: float, outage_s
                   log_dir / f"link-{speed}.log")
     ground_ctx = Context()
     rclpy.init(context=ground_ctx, domain_id=ground_domain)
-    observer = GroundObserver("", ground_ctx)
+    observer = GroundObserver("", ground_ctx, clock_domain_id=rclpy.get_default_context().get_domain_id())
     ground_exec = SingleThreadedExecutor(context=ground_ctx)
     ground_exec.add_node(observer)
     uav = rclpy.create_node("bench_uav")
     uav_exec = SingleThreadedExecutor()
     uav_exec.add_node(uav)
+    direct = GroundObserver("", rclpy.get_default_context())
+    direct.destroy_subscription(next(s for s in direct.subscriptions if s.topic_name == "/telemetry"))
+    uav_exec.add_node(direct)
     client = uav.create_client(SetParameters, "uav_sim/set_parameters")
     statuses: list[dict[str, str]] = []
     from diagnostic_msgs.msg import DiagnosticArray
@@ -105,6 +109,7 @@ def run(speed: float, scenario: Path, ground_domain: int, sim_s: float, outage_s
             spin(0.05)
         client.wait_for_service(timeout_sec=10)
         observer.start()
+        direct.start()
         start_sim, cpu0, wall0 = sim_now(), _cpu_s(link.pid), time.monotonic()
         first = dict(statuses[-1])
         while sim_now() < start_sim + (sim_s - outage_s) / 2:
@@ -120,11 +125,15 @@ def run(speed: float, scenario: Path, ground_domain: int, sim_s: float, outage_s
         cpu_per_wall = (_cpu_s(link.pid) - cpu0) / (time.monotonic() - wall0)
         report = observer.report(statuses[-1])
         report["clock_rate"] = round(observer.clock.rate, 2)
+        baseline = direct.reception.summary(0)
+        report["direct_pose_age_ms_p50"] = baseline["pose_age_ms_p50"]
+        report["direct_pose_age_ms_p99"] = baseline["pose_age_ms_p99"]
         up_s = float(statuses[-1]["up_time_s"]) - float(first["up_time_s"])
         return {"speed_factor": speed, **report, "up_s": round(up_s, 2),
                 "ground_link_cpu_per_wall_s": round(cpu_per_wall, 3)}
     finally:
         observer.destroy_node()
+        direct.destroy_node()
         uav.destroy_node()
         rclpy.try_shutdown(context=ground_ctx)
         for p in (link, sim):

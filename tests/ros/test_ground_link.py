@@ -35,13 +35,14 @@ SCENARIO = "1800mhz-15pct"
 SPEED_FACTOR = 10.0
 TELEMETRY_RATE_HZ = 10.0
 OUTAGE_DROP_DB = 200.0
-# Best effort like the stream, with room for a second of it: the default sensor-data depth (5)
-# lost frames here whenever this process lagged, which is not what the test measures.
+# Reliable like ground_link's stream publishers at the ground, so that a loaded test machine does
+# not lose frames between ground_link and this probe: what is missing is what the link dropped.
 TELEMETRY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
-                           reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
+                           reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 STATUS_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 TIMEOUT_S = 15.0
+GROUND_SPINS = 20
 
 
 class GroundProbe:
@@ -82,8 +83,13 @@ class Bridge:
     ground: GroundProbe
 
     def spin(self) -> None:
-        self.uav.spin_once(0.005)
-        self.ground.spin_once(0.005)
+        # One callback per spin_once: the ground side takes up to GROUND_SPINS per round, so that
+        # it keeps up with the stream (100 frames/s) and its reliable KEEP_ALL status reader never
+        # holds ground_link's writer back.
+        self.uav.spin_once(0.0)
+        for _ in range(GROUND_SPINS):
+            self.ground.spin_once(0.0)
+        self.ground.spin_once(0.002)
         for node in (self.sim, self.link):
             assert node.returncode() is None, f"{node.command[0]} died:\n{node.output()}"
 

@@ -59,6 +59,15 @@ def test_a_full_queue_drops_its_oldest_message() -> None:
     assert [p for _, p in drain(link, 1000 * MS)] == [3, 4]
 
 
+def test_a_clock_that_goes_back_delivers_what_is_under_way_and_keeps_going() -> None:
+    link = direction()
+    up(link, 0)
+    link.submit("status", "before", 200, 50_000 * MS)
+    link.restart_clock(0)
+    link.submit("status", "after", 200, 0)
+    assert [p for _, p in drain(link, 100 * MS)] == ["before", "after"]
+
+
 def test_one_bearer_queues_a_stream_behind_itself() -> None:
     """Messages larger than the bearer's rate take turns: each waits for the previous one's airtime."""
     link = direction(core_delay_ms=0.0, harq_max_transmissions=1, bler_slope_per_db=100.0)

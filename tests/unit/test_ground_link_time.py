@@ -26,6 +26,8 @@ def test_sim_clock_interpolates_at_the_measured_rate_and_never_past_the_next_tic
     assert clock.now_ns(last_wall + 3 * MS) == 39 * TICK + 30 * MS
     assert clock.now_ns(last_wall + 500 * MS) == 40 * TICK    # stalled simulator: one tick at most
     assert clock.wall_wait_ns(50 * MS) == 5 * MS
+    # A message received 3 ms after tick 38 but taken after tick 39: timed by tick 38.
+    assert clock.now_ns(38 * 10 * MS + 3 * MS) == 38 * TICK + 30 * MS
 
 
 def test_sim_clock_starts_over_when_the_simulator_restarts() -> None:
@@ -41,7 +43,9 @@ def test_schedule_gives_each_frame_once_on_a_grid_of_its_period() -> None:
     assert schedule.due(120 * MS) == []                             # first call: from now on
     assert schedule.due(260 * MS) == [(3, 150 * MS), (4, 200 * MS), (5, 250 * MS)]
     assert schedule.due(260 * MS) == []
-    assert schedule.due(40 * MS) == []                              # clock went back: start over
+    assert schedule.due(200 * MS) == []                             # an earlier time: nothing again
+    schedule.restart()                                              # the simulator restarted
+    assert schedule.due(40 * MS) == []
     assert schedule.due(100 * MS) == [(1, 50 * MS), (2, 100 * MS)]
     assert TelemetrySchedule(0.0).due(10 * TICK) == []
 

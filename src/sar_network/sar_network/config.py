@@ -56,8 +56,10 @@ class GroundLinkConfig:
         "when full (as a KEEP_LAST reliable writer drops it)", "messages", min_value=1, max_value=100000,
     )
     link_timeout_ms: float = spec(
-        500.0, "The link counts as down when no link sample came for this long (sim time): a crashed "
-        "UAV publishes none", "ms", min_value=1.0, max_value=600000.0,
+        2000.0, "The link counts as down when no link sample came for this long (sim time): a crashed "
+        "UAV publishes none; well above the 100 ms between samples, so that samples a loaded machine "
+        "delivers late (0.1 s of wall time is 2 s of sim time at speed factor 20) are no outage",
+        "ms", min_value=1.0, max_value=600000.0,
     )
     telemetry_rate_hz: float = spec(
         10.0, "Rate of the stand-in video/telemetry stream the node sends to the ground (sim time; "

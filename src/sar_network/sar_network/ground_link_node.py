@@ -78,6 +78,14 @@ STATUS_IN_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=Reliabili
                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
 QOS_OF = {topics.POSE: SENSOR_QOS, topics.LINK: SENSOR_QOS, TELEMETRY: SENSOR_QOS,
           topics.DECISION: COMMAND_QOS, topics.GOAL: COMMAND_QOS}
+# The streams' publishers at the ground: what the radio loses, the emulator has dropped already;
+# the last hop to the ground station's nodes is reliable (KEEP_LAST: a slow reader never blocks
+# the writer), so that a loaded ground machine does not add losses of its own. Best-effort
+# readers (sensor-data QoS) match it as well.
+GROUND_STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                               reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+GROUND_QOS_OF = {**QOS_OF, topics.POSE: GROUND_STREAM_QOS, topics.LINK: GROUND_STREAM_QOS,
+                 TELEMETRY: GROUND_STREAM_QOS}
 NS_PER_MS = 1_000_000
 NS_PER_S = 1_000_000_000
 MIN_TIMER_PERIOD_NS = 200_000
@@ -105,7 +113,9 @@ class GroundLinkNode(Node):
         down_rng, up_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(config.seed).spawn(2))
         self.to_ground = LinkDirection(self.model, {t: r for t, (_, r) in TO_GROUND.items()}, down_rng)
         self.to_uav = LinkDirection(self.model, {t: r for t, (_, r) in TO_UAV.items()}, up_rng)
+        # The ground thread reads the sim clock (a goal's send time) and fills the uplink.
         self._uplink_lock = threading.Lock()
+        self._clock_lock = threading.Lock()
         self.clock = SimClock()
         self.telemetry = TelemetrySchedule(config.telemetry_rate_hz)
         self.telemetry_seq = -1
@@ -114,6 +124,7 @@ class GroundLinkNode(Node):
         self.up_time_ns = self.down_time_ns = 0
         self.outages = 0
         self._next_status_ns = 0
+        self._last_clock_ns = -1
         self._held_goals: list[bytes] = []
 
         self.ground_context = Context()
@@ -121,7 +132,7 @@ class GroundLinkNode(Node):
                    signal_handler_options=SignalHandlerOptions.NO)
         self.ground = Node(self.NODE_NAME, namespace=self.get_namespace(), context=self.ground_context)
         self._ground_pubs: dict[str, Publisher] = {
-            t: self.ground.create_publisher(msg_type, t, QOS_OF[t])
+            t: self.ground.create_publisher(msg_type, t, GROUND_QOS_OF[t])
             for t, (msg_type, _) in TO_GROUND.items() if t != topics.STATUS
         }
         self._ground_status_pubs: dict[str, Publisher] = {}
@@ -152,52 +163,78 @@ class GroundLinkNode(Node):
 
     # --- sim time ---------------------------------------------------------------------------
 
-    def _now_ns(self) -> int:
-        """Sim time now; wall time when no /clock came (a MAVLink flight runs on wall time)."""
-        wall_ns = time.time_ns()
+    def _now_ns(self, info: dict[str, int] | None = None) -> int:
+        """Sim time when DDS received the message of ``info`` (now without one): the radio starts
+        sending then, however late this process takes it. Wall time when no /clock came (a
+        MAVLink flight runs on wall time)."""
+        wall_ns = (info or {}).get("received_timestamp") or time.time_ns()
         now = self.clock.now_ns(wall_ns)
-        return wall_ns if now is None else now
+        # Before the first /clock: ROS time, 0 on sim time (which starts at 0), else wall time.
+        return self.get_clock().now().nanoseconds if now is None else now
 
     # --- UAV-domain callbacks ---------------------------------------------------------------
 
     def _on_clock(self, data: bytes, info: dict[str, int]) -> None:
         msg = deserialize_message(data, ClockMsg)
-        self.clock.on_clock(stamp_to_ns(msg.clock), info.get("received_timestamp") or time.time_ns())
-        self._ground_clock_pub.publish(data)
         now = stamp_to_ns(msg.clock)
-        for seq, stamp_ns in self.telemetry.due(now):
-            frame = UInt8MultiArray(data=encode_frame(seq, stamp_ns, self.config.telemetry_size_bytes))
-            self.telemetry_seq = seq
-            self.to_ground.submit(TELEMETRY, frame, self.config.telemetry_size_bytes, now)
+        if now < self._last_clock_ns:
+            # The simulator restarted: its time starts over, so must every schedule on it.
+            self.get_logger().warning(f"sim time went back ({self._last_clock_ns / NS_PER_S:.2f} s -> "
+                                      f"{now / NS_PER_S:.2f} s): delivering what is under way")
+            self.to_ground.restart_clock(now)
+            with self._uplink_lock:
+                self.to_uav.restart_clock(now)
+            self._next_status_ns = now
+            self._state_since_ns = now
+            self.telemetry.restart()
+            self._last_link_ns = None
+        self._last_clock_ns = now
+        with self._clock_lock:
+            self.clock.on_clock(now, info.get("received_timestamp") or time.time_ns())
+        self._ground_clock_pub.publish(data)
         self._on_timer()
 
-    def _on_link(self, data: bytes) -> None:
-        now = self._now_ns()
+    def _emit_telemetry(self, until_ns: int) -> None:
+        """Send the stand-in frames stamped up to ``until_ns``, each at its own stamp, so that each
+        meets the link state of its time however late this process takes the samples."""
+        for seq, stamp_ns in self.telemetry.due(until_ns):
+            frame = UInt8MultiArray(data=encode_frame(seq, stamp_ns, self.config.telemetry_size_bytes))
+            self.telemetry_seq = seq
+            self.to_ground.submit(TELEMETRY, frame, self.config.telemetry_size_bytes, stamp_ns)
+
+    def _on_link(self, data: bytes, info: dict[str, int]) -> None:
+        msg = deserialize_message(data, JointState)
+        # The link timeline runs on the samples' own stamps (the pose they were measured at): the
+        # state of a sample holds until the next one.
+        stamp_ns = stamp_to_ns(msg.header.stamp)
         try:
-            values = decode_named_vector(deserialize_message(data, JointState))
+            values = decode_named_vector(msg)
         except ConfigError:
             values = {}
-        self._last_link_ns = now
+        self._emit_telemetry(stamp_ns)
+        self._last_link_ns = stamp_ns
         self._set_link(self.model.state(effective_sinr_db(values, self.snr_threshold_db,
-                                                           self.sinr_threshold_db)), now)
-        self.to_ground.submit(topics.LINK, data, len(data), now)
+                                                           self.sinr_threshold_db)), stamp_ns)
+        self.to_ground.submit(topics.LINK, data, len(data), self._now_ns(info))
 
-    def _on_status(self, data: bytes) -> None:
+    def _on_status(self, data: bytes, info: dict[str, int]) -> None:
         msg = deserialize_message(data, DiagnosticArray)
         names = [s.name for s in msg.status]
         if len(names) == 1 and names[0] != self.NODE_NAME:
-            self.to_ground.submit(topics.STATUS, (names[0], data), len(data), self._now_ns())
+            self.to_ground.submit(topics.STATUS, (names[0], data), len(data), self._now_ns(info))
 
     def _forwarder(self, topic: str) -> Any:
-        def forward(data: bytes) -> None:
-            self.to_ground.submit(topic, data, len(data), self._now_ns())
+        def forward(data: bytes, info: dict[str, int]) -> None:
+            self.to_ground.submit(topic, data, len(data), self._now_ns(info))
         return forward
 
     # --- ground-domain callback (on the ground thread) --------------------------------------
 
-    def _on_ground_goal(self, data: bytes) -> None:
+    def _on_ground_goal(self, data: bytes, info: dict[str, int]) -> None:
+        with self._clock_lock:
+            now = self._now_ns(info)
         with self._uplink_lock:
-            self.to_uav.submit(topics.GOAL, data, len(data), self._now_ns())
+            self.to_uav.submit(topics.GOAL, data, len(data), now)
 
     def _spin_ground(self) -> None:
         while not self._stopping.is_set() and self.ground_context.ok():
@@ -208,7 +245,9 @@ class GroundLinkNode(Node):
     def _set_link(self, state: Any, now_ns: int) -> None:
         was_up = self.to_ground.up
         if self._state_since_ns is not None:
-            elapsed = max(0, now_ns - self._state_since_ns)
+            # Samples are timed by their reception, a status by when it is sent: never count back.
+            now_ns = max(now_ns, self._state_since_ns)
+            elapsed = now_ns - self._state_since_ns
             if was_up:
                 self.up_time_ns += elapsed
             else:
@@ -224,10 +263,13 @@ class GroundLinkNode(Node):
 
     def _on_timer(self) -> None:
         now = self._now_ns()
-        timeout_ns = self.config.link_timeout_ms * NS_PER_MS
+        timeout_ns = round(self.config.link_timeout_ms * NS_PER_MS)
         if self._last_link_ns is not None and now - self._last_link_ns > timeout_ns:
+            self._emit_telemetry(self._last_link_ns + timeout_ns)
+            self._set_link(DOWN, self._last_link_ns + timeout_ns)
             self._last_link_ns = None
-            self._set_link(DOWN, now)
+        if self._last_link_ns is None:
+            self._emit_telemetry(now)   # no samples (yet, or any more): the link is down
         for topic, payload in self.to_ground.pop_due(now):
             if topic == topics.STATUS:
                 name, data = payload

@@ -40,10 +40,13 @@ class SimClock:
         return bool(self._samples)
 
     def now_ns(self, wall_ns: int) -> int | None:
-        """Sim time at ``wall_ns``, or None before the first sample."""
+        """Sim time at ``wall_ns``, or None before the first sample.
+
+        From the newest sample received at or before ``wall_ns``: a message received just before
+        a tick but taken after it (callbacks run late, in turn) is timed by the tick before."""
         if not self._samples:
             return None
-        sim_ns, at_wall_ns = self._samples[-1]
+        sim_ns, at_wall_ns = next((s for s in reversed(self._samples) if s[1] <= wall_ns), self._samples[0])
         ahead = max(0.0, (wall_ns - at_wall_ns) * self.rate)
         return sim_ns + int(min(ahead, self._tick_ns))
 

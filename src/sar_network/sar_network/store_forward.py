@@ -113,6 +113,15 @@ class LinkDirection:
         else:
             counters.dropped_outage += 1
 
+    def restart_clock(self, now_ns: int) -> None:
+        """Sim time went back (the simulator restarted at 0): what is under way is due at once,
+        and the bearer and the per-topic order start over from ``now_ns``."""
+        for item in self._in_flight:
+            item.due_ns = min(item.due_ns, now_ns)
+        heapq.heapify(self._in_flight)
+        self._busy_until_ns = 0
+        self._last_due_ns = dict.fromkeys(self.reliable, 0)
+
     def pop_due(self, now_ns: int) -> list[tuple[str, Any]]:
         """The messages due at the far end by ``now_ns``, in arrival order."""
         due = []

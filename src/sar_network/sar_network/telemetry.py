@@ -43,12 +43,16 @@ class TelemetrySchedule:
         self.period_ns = period_ns(rate_hz) if rate_hz > 0.0 else 0
         self._next_seq: int | None = None
 
+    def restart(self) -> None:
+        """The clock went back (the simulator restarted): the next call starts over at its time."""
+        self._next_seq = None
+
     def due(self, now_ns: int) -> list[tuple[int, int]]:
-        """(seq, stamp_ns) of the frames stamped up to ``now_ns`` not given yet; a clock that went
-        back (the simulator restarted) starts over at its new time."""
+        """(seq, stamp_ns) of the frames stamped up to ``now_ns`` not given yet, each once (a time
+        before the last one given yields none)."""
         if self.period_ns == 0:
             return []
-        if self._next_seq is None or self._next_seq * self.period_ns > now_ns + self.period_ns:
+        if self._next_seq is None:
             self._next_seq = math.ceil(now_ns / self.period_ns)
         last = now_ns // self.period_ns
         frames = [(seq, seq * self.period_ns) for seq in range(self._next_seq, last + 1)]

@@ -186,7 +186,8 @@ class Mission:
         seen = [exe for _, exe in self.spec.nodes]
         if self.spec.ground_domain_id is not None:
             seen = [GROUND_LINK_NODE]
-            self.ground = GroundObserver(self.spec.namespace, context)
+            self.ground = GroundObserver(self.spec.namespace, context,
+                                         clock_domain_id=int(self.group.env.get("ROS_DOMAIN_ID") or 0))
         self.client = MissionClient(self.spec.namespace, seen, context=context,
                                     trace=self.trace, goal_subscribers=self.spec.goal_subscribers)
 

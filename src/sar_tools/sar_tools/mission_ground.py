@@ -12,15 +12,19 @@ from __future__ import annotations
 
 import json
 import math
+import threading
 import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import rclpy
 from geometry_msgs.msg import PoseStamped
 from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
+from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sar_core.errors import ConfigError
 from sar_network.config import MAX_DOMAIN_ID
@@ -37,9 +41,11 @@ from sar_tools.flight_trace import TraceStep
 
 GROUND_LINK_PACKAGE, GROUND_LINK_NODE = "sar_network", "ground_link"
 NS_PER_MS = 1_000_000
-# Best effort like the streams, with room for a second of them at speed factor 20: the sensor-data
-# depth (5) lost samples whenever this process lagged, which is not the link's doing.
-STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.BEST_EFFORT,
+CLOCK_SPIN_S = 0.1
+# Reliable, as ground_link sends them at the ground (its radio has dropped what it drops), with
+# room for a second of them at speed factor 20: a best-effort reader lost samples whenever this
+# process lagged, which is not the link's doing.
+STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
 
 
@@ -57,23 +63,54 @@ def check_ground_domain(domain_id: int, uav_domain_id: int, exclusive: Mapping[s
 
 
 class GroundObserver(Node):
-    """The telemetry and pose ages the ground station receives, in the ground domain."""
+    """The telemetry and pose ages the ground station receives, in the ground domain.
 
-    def __init__(self, namespace: str, context: Context) -> None:
+    Its time reference is the simulator's ``/clock`` taken straight from ``clock_domain_id`` (the
+    UAV's domain), on a context and thread of its own: both ends of a real link share GPS or NTP
+    time, not a clock sent over the link. (ground_link's copy of ``/clock`` in the ground domain
+    arrives after that node's own processing, which would hide the same lag in the poses.)
+    Without ``clock_domain_id`` it uses that copy.
+    """
+
+    def __init__(self, namespace: str, context: Context, clock_domain_id: int | None = None) -> None:
         super().__init__("ground_observer", namespace=namespace or None, context=context)
         self.clock = SimClock()
+        self._clock_lock = threading.Lock()
         self.reception = GroundReception()
-        self.create_subscription(ClockMsg, topics.CLOCK, self._on_clock, CLOCK_QOS, raw=True)
+        self._clock_thread: threading.Thread | None = None
+        if clock_domain_id is None:
+            self.create_subscription(ClockMsg, topics.CLOCK, self._on_clock, CLOCK_QOS, raw=True)
+        else:
+            self._clock_context = Context()
+            rclpy.init(context=self._clock_context, domain_id=clock_domain_id,
+                       signal_handler_options=SignalHandlerOptions.NO)
+            self._clock_node = Node("ground_observer_clock", namespace=namespace or None,
+                                    context=self._clock_context)
+            self._clock_node.create_subscription(ClockMsg, topics.CLOCK, self._on_clock, CLOCK_QOS, raw=True)
+            self._clock_executor = SingleThreadedExecutor(context=self._clock_context)
+            self._clock_executor.add_node(self._clock_node)
+            self._stopping = threading.Event()
+            self._clock_thread = threading.Thread(target=self._spin_clock, name="uav_clock", daemon=True)
+            self._clock_thread.start()
         self.create_subscription(UInt8MultiArray, TELEMETRY, self._on_telemetry, STREAM_QOS, raw=True)
         self.create_subscription(PoseStamped, topics.POSE, self._on_pose, STREAM_QOS, raw=True)
 
+    def _spin_clock(self) -> None:
+        while not self._stopping.is_set() and self._clock_context.ok():
+            self._clock_executor.spin_once(timeout_sec=CLOCK_SPIN_S)
+
+    def _sim_at(self, wall_ns: int) -> int | None:
+        with self._clock_lock:
+            return self.clock.now_ns(wall_ns)
+
     def _sim_now_ns(self, info: Mapping[str, int]) -> int | None:
         # When DDS received it, not when this callback ran: the runner spins every 20 ms.
-        return self.clock.now_ns(info.get("received_timestamp") or time.time_ns())
+        return self._sim_at(info.get("received_timestamp") or time.time_ns())
 
     def _on_clock(self, data: bytes, info: dict[str, int]) -> None:
         msg = deserialize_message(data, ClockMsg)
-        self.clock.on_clock(stamp_to_ns(msg.clock), info.get("received_timestamp") or time.time_ns())
+        with self._clock_lock:
+            self.clock.on_clock(stamp_to_ns(msg.clock), info.get("received_timestamp") or time.time_ns())
 
     def _on_telemetry(self, data: bytes) -> None:
         try:
@@ -90,13 +127,23 @@ class GroundObserver(Node):
 
     def start(self) -> None:
         """The goal was sent: count from now on (sim time)."""
-        now = self.clock.now_ns(time.time_ns())
+        now = self._sim_at(time.time_ns())
         self.reception.start(0 if now is None else now)
 
     def stop(self) -> None:
-        now = self.clock.now_ns(time.time_ns())
+        now = self._sim_at(time.time_ns())
         if now is not None:
             self.reception.stop(now)
+
+    def destroy_node(self) -> None:
+        if self._clock_thread is not None:
+            self._stopping.set()
+            self._clock_thread.join(timeout=2 * CLOCK_SPIN_S + 1.0)
+            self._clock_executor.shutdown(timeout_sec=0.0)
+            self._clock_node.destroy_node()
+            rclpy.try_shutdown(context=self._clock_context)
+            self._clock_thread = None
+        super().destroy_node()
 
     def report(self, link_status: Mapping[str, str]) -> dict[str, Any]:
         """The ``ground`` key of the mission report; ``link_status`` is ground_link's last status."""
