@@ -181,6 +181,8 @@ def enforce_limit(
         j = stretches[i][0]
         entry, exit_ = path[i - 1], path[j + 1]
         route = covered_route(station_k, outage, entry, exit_, reachable)
+        if route is None and reachable is not None:
+            route = _shallow_route(outage, reachable, entry, exit_, limit_s, cell_m, speed_mps)
         if route is None:
             out.extend(path[i:j + 1])
             i = j + 1
@@ -220,6 +222,24 @@ def escape_path(
                 grown.append(c)
         frontier = grown
     return None
+
+
+def _shallow_route(
+    outage: npt.NDArray[np.bool_], reachable: npt.NDArray[np.bool_], a: Cell, b: Cell,
+    limit_s: float, cell_m: float, speed_mps: float,
+) -> list[Cell] | None:
+    """A way from ``a`` to ``b`` through covered cells and outage cells at most a quarter of the
+    timeout from coverage (a covered pocket is joined to the rest only across a hole), kept
+    only if none of its stretches is longer than ``limit_s``."""
+    shallow_steps = max_excursion_steps(limit_s, cell_m, speed_mps) // 2
+    if shallow_steps < 1:
+        return None
+    near = outage_depth(outage, reachable, shallow_steps) <= shallow_steps
+    route = _volume_route(reachable & near, a, b)
+    if route is None:
+        return None
+    longest = max((t for _, _, t in outage_stretches(route, outage, cell_m, speed_mps)), default=0.0)
+    return route if longest <= limit_s + 1e-9 else None
 
 
 def _excursion(run: list[Cell], limit_s: float, cell_m: float, speed_mps: float) -> list[Cell]:

@@ -350,8 +350,9 @@ def _densify(track: list[Cell], stations: npt.NDArray[np.int32], cell_m: float) 
     """``track`` as a chain of neighbouring cells, so that a check of it sees every cell flown.
 
     Between cells of columns that are not neighbours go the station cells of the columns in
-    between; between cells more than one layer apart go the cells of the climb (made in the
-    lower column before moving on) or of the descent (made in the lower column after moving).
+    between; between cells of different layers go the cells of the climb (made before moving
+    on) or of the descent (made after moving), so that no step is diagonal in height: a straight
+    diagonal step would pass a cell that the check did not see.
     """
     columns: list[Cell] = track[:1]
     for a, b in zip(track[:-1], track[1:], strict=True):
@@ -363,10 +364,11 @@ def _densify(track: list[Cell], stations: npt.NDArray[np.int32], cell_m: float) 
         columns.append(b)
     out: list[Cell] = columns[:1]
     for a, b in zip(columns[:-1], columns[1:], strict=True):
-        if b[2] > a[2] + 1:
-            out.extend((a[0], a[1], k) for k in range(a[2] + 1, b[2]))
-        elif b[2] < a[2] - 1:
-            out.extend((b[0], b[1], k) for k in range(a[2] - 1, b[2], -1))
+        moves = a[:2] != b[:2]
+        if b[2] > a[2]:
+            out.extend((a[0], a[1], k) for k in range(a[2] + 1, b[2] + (1 if moves else 0)))
+        elif b[2] < a[2]:
+            out.extend((b[0], b[1], k) for k in range(a[2] - (0 if moves else 1), b[2], -1))
         out.append(b)
     return out
 
