@@ -115,9 +115,23 @@ def covered_route(
     return route
 
 
+ROUTE_MARGIN_CELLS = 25
+
+
 def _volume_route(covered: npt.NDArray[np.bool_], a: Cell, b: Cell) -> list[Cell] | None:
-    covered = covered.copy()
-    covered[a] = covered[b] = True
+    """Shortest 6-neighbour way from a to b through ``covered``, searched within
+    ``ROUTE_MARGIN_CELLS`` columns of the box around them (a way round a hole, not across the map)."""
+    lo = [max(0, min(a[n], b[n]) - ROUTE_MARGIN_CELLS) for n in range(2)]
+    hi = [min(covered.shape[n], max(a[n], b[n]) + ROUTE_MARGIN_CELLS + 1) for n in range(2)]
+    box = covered[lo[0]:hi[0], lo[1]:hi[1]].copy()
+    a_box = (a[0] - lo[0], a[1] - lo[1], a[2])
+    b_box = (b[0] - lo[0], b[1] - lo[1], b[2])
+    box[a_box] = box[b_box] = True
+    route = _descend(box, a_box, b_box)
+    return None if route is None else [(i + lo[0], j + lo[1], k) for i, j, k in route]
+
+
+def _descend(covered: npt.NDArray[np.bool_], a: Cell, b: Cell) -> list[Cell] | None:
     dist = geodesic_steps(covered, b)
     if dist[a] == UNREACHED:
         return None

@@ -398,7 +398,7 @@ def _as_excursions(world: World, plan: SearchPlan, stations: list[Cell]) -> list
 def _segment_cells(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> npt.NDArray[np.int64]:
     """The cells [m, 3] a straight flight from cell a's centre to cell b's crosses (quarter-cell samples)."""
     n = max(1, int(math.ceil(np.abs(b - a).max() * 4)))
-    t = np.linspace(0.0, 1.0, n + 1)[:, None]
+    t = (np.arange(n + 1) / n)[:, None]
     cells = np.floor(a[None, :] + 0.5 + t * (b - a)[None, :]).astype(np.int64)
     keep = np.ones(len(cells), dtype=bool)
     keep[1:] = (np.diff(cells, axis=0) != 0).any(axis=1)
