@@ -618,6 +618,8 @@ def reassign_lost(
         # Shares that even out each UAV's total remaining work where the orphans allow it.
         total = own_left.sum() + float((remaining & orphaned_part).sum())
         shares = np.maximum(total / len(alive) - own_left, 0.0) + 1e-6
+        # The contract takes no generator: the division's ties break by a fixed seed, so the
+        # same loss gives the same shares on every run.
         rng = np.random.default_rng(len(alive))
         sub = divide(orphaned_part, remaining & orphaned_part, starts, shares.tolist(), rng)
         for q, r in enumerate(alive):
