@@ -103,3 +103,19 @@ def test_rays_cross_the_air_outside_the_band_and_a_ridge_shadows_the_valley(tmp_
     np.save(tmp_path / "wall.npy", np.zeros_like(ground))
     flat = build_world(WorldConfig(**common))
     assert compute_radio_map(flat, radio).los[valley]
+
+
+def test_the_geojson_holes_of_a_band_world_are_flyable_cells_only() -> None:
+    from sar_tools.mission_geojson import flight_collection
+
+    world = build_world(WorldConfig(**FLAT, origin_lat_deg=36.5, origin_lon_deg=-84.3, origin_alt_m=300.0))
+    radio_map = compute_radio_map(world, RadioConfig(f_mhz=2600.0, tx_power_dbm=-10.0, shadowing=False))
+    flown = [{"cell": list(c), "position_m": world.grid.cell_center_m(c).tolist(), "snr_db": 0.0,
+              "map_snr_db": 0.0, "source": "strategic"} for c in [(0, 0, 3), (0, 0, 16)]]
+    collection = flight_collection({"flown": flown}, world, radio_map)
+    holes = {f["properties"]["layer_k"]: f["properties"]["cells"] for f in collection["features"]
+             if f["properties"]["kind"] == "coverage_holes"}
+    outage = radio_map.outage_mask()
+    assert outage[:, :, 16].all()                 # the air above the band has an SNR, all of it low
+    assert holes.get(16, 0) == 0                  # but it is no hole: nobody flies there
+    assert holes[3] == int((outage & ~world.occupied)[:, :, 3].sum()) > 0
