@@ -96,7 +96,10 @@ def test_two_uavs_search_the_area_and_the_report_re_derives(scenario: Path, tmp_
     seen = np.zeros_like(plan.searchable)
     for uav in report["uavs"]:
         assert uav["track"][0] == list(world.takeoff_cell) and not uav["lost"]
-        assert uav["distance_m"] >= 10.0 * (len(uav["track"]) - 1) - 1e-6
+        # Each move of the track is about a cell (10 m; setpoints are reached within 0.5 m, and
+        # the first move starts from the ground).
+        moves = len(uav["track"]) - 1
+        assert 0.8 * 10.0 * moves <= uav["distance_m"] <= 1.2 * 10.0 * moves
         seen |= seen_by(world, sensor, uav["track"])
     assert bool(np.all(seen[plan.searchable]))
     assert report["seen_cells"] == report["searchable_cells"] and report["seen_pct"] == 100.0
