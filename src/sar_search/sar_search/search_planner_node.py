@@ -14,15 +14,16 @@ of the ground columns, latched; values in ``sar_search.coverage_grid``), ``searc
 ``search/notifications`` (the same point when the report reaches the operator through the link).
 
 The mission logic is ``sar_search.search_mission.SearchMission``; this node only wires it to
-topics. The plan is computed once per area, before any goal goes out (``plan_search`` blocks the
-executor for that time; no pose is waited on meanwhile). A UAV silent (no pose, no status) past
-``search.silence_timeout_s`` of wall time is dropped, and its unseen columns are shared by the
-others (``reassign_lost``).
+topics. The plan is computed once per area, before any goal goes out, on a worker thread (seconds
+on a square kilometre), while the executor keeps taking poses and statuses. A UAV silent (no
+pose, no status) past ``search.silence_timeout_s`` of wall time is dropped, and its unseen
+columns are shared by the others (``reassign_lost``).
 """
 
 from __future__ import annotations
 
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -46,7 +47,7 @@ from sensor_msgs.msg import JointState
 from sar_ros import topics
 from sar_search.coverage_grid import coverage_values
 from sar_search.notification import TargetWatch, place_target
-from sar_search.plan import UavSpec, plan_search
+from sar_search.plan import SearchPlan, UavSpec, plan_search
 from sar_search.search_config import PREFIX, SearchConfig
 from sar_search.search_mission import SearchMission, UavState
 
@@ -60,8 +61,8 @@ ARBITER = "arbiter"
 # A tick later than this many periods means the process stood still (see _was_running).
 STALL_TICKS = 3
 # States of the search in search/status; the last two end it.
-WAITING_AREA, WAITING_UAVS, SEARCHING, DONE, FAILED = "waiting_for_area", "waiting_for_uavs", "searching", \
-    "done", "failed"
+WAITING_AREA, WAITING_UAVS, PLANNING, SEARCHING, DONE, FAILED = "waiting_for_area", "waiting_for_uavs", \
+    "planning", "searching", "done", "failed"
 # A UAV's statuses share one topic (uav_sim's are periodic): keep every one until taken, as the
 # mission client does, so the arbiter's end of a flight is never pushed out.
 STATUS_QOS = QoSProfile(
@@ -99,6 +100,10 @@ class SearchPlannerNode(Node):
         self._coverage_published = -1
         self._last_tick_s = time.monotonic()
         self._final_published = False
+        # Planning runs on this one worker thread (see _plan_if_ready).
+        self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="plan")
+        self._planning: Future[tuple[SearchPlan, tuple[int, int]]] | None = None
+        self._planning_started_s = 0.0
 
         self._status_pub = self.create_publisher(DiagnosticArray, STATUS_TOPIC, LATCHED_QOS)
         self._coverage_pub = self.create_publisher(OccupancyGrid, COVERAGE_TOPIC, LATCHED_QOS)
@@ -137,7 +142,7 @@ class SearchPlannerNode(Node):
 
     def _on_area(self, msg: PolygonStamped) -> None:
         reason = None
-        if self.state == SEARCHING:
+        if self.state in (PLANNING, SEARCHING):
             reason = "a search is under way"
         elif msg.header.frame_id != topics.MAP_FRAME:
             reason = f"header.frame_id: got {msg.header.frame_id!r}; accepted: {topics.MAP_FRAME!r}"
@@ -198,7 +203,9 @@ class SearchPlannerNode(Node):
     def _tick(self) -> None:
         """Timer: start when every UAV listens, drop silent UAVs, end, publish progress."""
         if self.state == WAITING_UAVS:
-            self._start_if_ready()
+            self._plan_if_ready()
+        elif self.state == PLANNING and self._planning is not None and self._planning.done():
+            self._start()
         elif self.state == SEARCHING and self._was_running(time.monotonic()):
             lost, goals = self.mission.lost_after(time.monotonic())
             for u in lost:
@@ -221,7 +228,9 @@ class SearchPlannerNode(Node):
         previous, self._last_tick_s = self._last_tick_s, now_s
         return now_s - previous <= STALL_TICKS * self.config.status_period_s
 
-    def _start_if_ready(self) -> None:
+    def _plan_if_ready(self) -> None:
+        """Once every UAV's goal has its subscriber, plan on the worker thread (seconds on a
+        square kilometre), so that the executor keeps taking poses and statuses meanwhile."""
         unmatched = [ns for ns, pub in zip(self.config.namespace_list, self._goal_pubs, strict=True)
                      if pub.get_subscription_count() < 1]
         if unmatched:
@@ -235,20 +244,36 @@ class SearchPlannerNode(Node):
         c = self.config
         team = [UavSpec(takeoff_xy_m=tuple(self.world.grid.cell_center_m(self.world.takeoff_cell)[:2]),
                         endurance_s=c.endurance_s, reserve_s=c.reserve_s) for _ in c.namespace_list]
-        started = time.monotonic()
+        self._planning_started_s = time.monotonic()
+        self._planning = self._worker.submit(self._plan, list(self.area), team)
+        self.state = PLANNING
+
+    def _plan(
+        self, area: list[tuple[float, float]], team: list[UavSpec]
+    ) -> tuple[SearchPlan, tuple[int, int]]:
+        """Worker thread: the plan and the target's column (the generator is used here only)."""
+        c = self.config
+        plan = plan_search(self.world, self.link_map, area, c.sensor, team, pattern=c.pattern,
+                           datum_xy_m=c.datum, link_loss_timeout_s=c.link_loss_timeout_s,
+                           speed_mps=c.speed_mps, rng=self.rng)
+        return plan, place_target(plan.searchable, self.rng)
+
+    def _start(self) -> None:
+        """The plan is ready: publish it and send each UAV its first waypoint."""
+        assert self._planning is not None
+        future, self._planning = self._planning, None
         try:
-            plan = plan_search(self.world, self.link_map, self.area, c.sensor, team, pattern=c.pattern,
-                               datum_xy_m=c.datum, link_loss_timeout_s=c.link_loss_timeout_s,
-                               speed_mps=c.speed_mps, rng=self.rng)
-            self.mission.target = TargetWatch(place_target(plan.searchable, self.rng))
+            plan, target = future.result()
         except (ConfigError, ValueError) as error:
             self.state, self.reason = FAILED, f"no plan: {error}"
             self.get_logger().error(self.reason)
             return
+        self.mission.target = TargetWatch(target)
         goals = self.mission.start(plan, self.get_clock().now().nanoseconds)
         self.state = SEARCHING
         self.get_logger().info(
-            f"plan in {time.monotonic() - started:.2f} s: {self.mission.searchable_cells} searchable "
+            f"plan in {time.monotonic() - self._planning_started_s:.2f} s: {self.mission.searchable_cells} "
+            "searchable "
             "columns, "
             f"waypoints {[len(w) for w in plan.waypoints]}, target hidden"
         )
