@@ -346,13 +346,17 @@ def _stations_along(
     return out
 
 
-def _densify(track: list[Cell], stations: npt.NDArray[np.int32], cell_m: float) -> list[Cell]:
+def _densify(
+    track: list[Cell], stations: npt.NDArray[np.int32], cell_m: float,
+    outage: npt.NDArray[np.bool_] | None = None, free: npt.NDArray[np.bool_] | None = None,
+) -> list[Cell]:
     """``track`` as a chain of neighbouring cells, so that a check of it sees every cell flown.
 
     Between cells of columns that are not neighbours go the station cells of the columns in
     between; between cells of different layers go the cells of the climb (made before moving
-    on) or of the descent (made after moving), so that no step is diagonal in height: a straight
-    diagonal step would pass a cell that the check did not see.
+    on) or of the descent (made after moving), and a diagonal step between columns goes through
+    one of the two columns beside it (a covered, free one if there is): the agents move along
+    the axes, and a straight diagonal step would pass a cell that the check did not see.
     """
     columns: list[Cell] = track[:1]
     for a, b in zip(track[:-1], track[1:], strict=True):
@@ -362,6 +366,15 @@ def _densify(track: list[Cell], stations: npt.NDArray[np.int32], cell_m: float) 
             ends = (a[:2], b[:2])
             columns.extend(c for c in _stations_along(line, stations, cell_m, None) if c[:2] not in ends)
         columns.append(b)
+    axial: list[Cell] = columns[:1]
+    for a, b in zip(columns[:-1], columns[1:], strict=True):
+        if a[0] != b[0] and a[1] != b[1]:
+            beside = [(b[0], a[1], a[2]), (a[0], b[1], a[2])]
+            if free is not None and outage is not None:
+                beside.sort(key=lambda c: (not free[c], bool(outage[c])))
+            axial.append(beside[0])
+        axial.append(b)
+    columns = axial
     out: list[Cell] = columns[:1]
     for a, b in zip(columns[:-1], columns[1:], strict=True):
         moves = a[:2] != b[:2]
@@ -376,7 +389,7 @@ def _densify(track: list[Cell], stations: npt.NDArray[np.int32], cell_m: float) 
 def _with_rule(world: World, plan: SearchPlan, track: list[Cell]) -> list[Cell]:
     if not plan.respect_outage or plan.outage is None or len(track) < 2:
         return track
-    dense = _densify(track, plan.station_k, world.grid.cell_size_m)
+    dense = _densify(track, plan.station_k, world.grid.cell_size_m, plan.outage, plan.reachable)
     return enforce_limit(dense, plan.outage, plan.station_k, plan.link_loss_timeout_s,
                          world.grid.cell_size_m, plan.speed_mps, plan.reachable)
 
