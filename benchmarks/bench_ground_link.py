@@ -22,10 +22,12 @@ import time
 from pathlib import Path
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.srv import SetParameters
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sar_tools.mission_ground import GroundObserver
 from sar_tools.mission_runner import find_executable
 
@@ -36,6 +38,7 @@ SMALL_WORLD = {
     "world.obstacle_max_height_m": 40.0, "world.terrain_relief_m": 5.0,
 }
 CLK_TCK = os.sysconf("SC_CLK_TCK")
+SPINS_PER_ROUND = 10
 
 
 def _args(values: dict[str, object]) -> list[str]:
@@ -74,13 +77,14 @@ def run(speed: float, scenario: Path, ground_domain: int, sim_s: float, outage_s
     uav = rclpy.create_node("bench_uav")
     uav_exec = SingleThreadedExecutor()
     uav_exec.add_node(uav)
-    direct = GroundObserver("", rclpy.get_default_context())
+    # uav_sim's own pose publisher is best effort: so must this reader be.
+    best_effort = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.BEST_EFFORT,
+                             durability=DurabilityPolicy.VOLATILE)
+    direct = GroundObserver("", rclpy.get_default_context(), stream_qos=best_effort)
     direct.destroy_subscription(next(s for s in direct.subscriptions if s.topic_name == "/telemetry"))
     uav_exec.add_node(direct)
     client = uav.create_client(SetParameters, "uav_sim/set_parameters")
     statuses: list[dict[str, str]] = []
-    from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
     observer.create_subscription(DiagnosticArray, "status", lambda m: statuses.append(
@@ -89,8 +93,11 @@ def run(speed: float, scenario: Path, ground_domain: int, sim_s: float, outage_s
     def spin(seconds: float) -> None:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
+            # One callback per spin_once: several per round on each side, so neither falls behind.
+            for _ in range(SPINS_PER_ROUND):
+                ground_exec.spin_once(timeout_sec=0.0)
+                uav_exec.spin_once(timeout_sec=0.0)
             ground_exec.spin_once(timeout_sec=0.002)
-            uav_exec.spin_once(timeout_sec=0.0)
 
     def sim_now() -> float:
         return float(statuses[-1]["sim_time_s"]) if statuses else 0.0

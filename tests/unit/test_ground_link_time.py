@@ -64,13 +64,16 @@ def test_reception_counts_the_flight_span_and_its_longest_gap() -> None:
     ground.start(1000 * MS)
     for seq in list(range(10, 20)) + list(range(35, 41)):   # 1.0-1.9 s, then 3.5-4.0 s
         ground.on_frame(seq, seq * period)
-    for age in (30.0, 40.0, 50.0):
-        ground.on_pose_age(age)
+    for k in range(100):                                # 10 Hz of sim time at speed factor 10
+        ground.on_clock(k * TICK, k * 10 * MS)
+    for stamp_ms, received_wall_ms in ((1000, 103), (1100, 114), (1200, 125)):
+        ground.on_pose(stamp_ms * MS, received_wall_ms * MS)   # 30, 40, 50 ms of sim time old
     ground.stop(4000 * MS)
     ground.on_frame(41, 41 * period)                    # after: not counted
     summary = ground.summary(period)
     assert summary["telemetry_sent"] == 31 and summary["telemetry_received"] == 16
     assert summary["telemetry_delivered_pct"] == pytest.approx(100 * 16 / 31, abs=1e-3)
     assert summary["longest_gap_s"] == pytest.approx(1.6)    # 1.9 s -> 3.5 s
-    assert summary["pose_age_ms_p50"] == 40.0
+    assert summary["pose_age_ms_p50"] == pytest.approx(40.0)
+    assert summary["poses_received"] == 3
     assert GroundReception().summary(period)["telemetry_delivered_pct"] is None

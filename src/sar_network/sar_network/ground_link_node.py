@@ -215,18 +215,26 @@ class GroundLinkNode(Node):
         self._last_link_ns = stamp_ns
         self._set_link(self.model.state(effective_sinr_db(values, self.snr_threshold_db,
                                                            self.sinr_threshold_db)), stamp_ns)
-        self.to_ground.submit(topics.LINK, data, len(data), self._now_ns(info))
+        self._submit(topics.LINK, data, self._now_ns(info))
 
     def _on_status(self, data: bytes, info: dict[str, int]) -> None:
         msg = deserialize_message(data, DiagnosticArray)
         names = [s.name for s in msg.status]
         if len(names) == 1 and names[0] != self.NODE_NAME:
-            self.to_ground.submit(topics.STATUS, (names[0], data), len(data), self._now_ns(info))
+            self._submit(topics.STATUS, (names[0], data), self._now_ns(info), len(data))
 
     def _forwarder(self, topic: str) -> Any:
         def forward(data: bytes, info: dict[str, int]) -> None:
-            self.to_ground.submit(topic, data, len(data), self._now_ns(info))
+            self._submit(topic, data, self._now_ns(info))
         return forward
+
+    def _submit(self, topic: str, payload: Any, sent_ns: int, size_bytes: int | None = None) -> None:
+        """Hand a message to the link to the ground, and make the timer fire when it is due (the
+        timer was set before it came)."""
+        self.to_ground.submit(topic, payload, len(payload) if size_bytes is None else size_bytes, sent_ns)
+        due_ns = self.to_ground.next_due_ns()
+        if due_ns is not None:
+            self._schedule(self._now_ns(), due_ns)
 
     # --- ground-domain callback (on the ground thread) --------------------------------------
 

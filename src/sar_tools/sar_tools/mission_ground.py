@@ -40,7 +40,6 @@ from sar_ros import topics
 from sar_tools.flight_trace import TraceStep
 
 GROUND_LINK_PACKAGE, GROUND_LINK_NODE = "sar_network", "ground_link"
-NS_PER_MS = 1_000_000
 CLOCK_SPIN_S = 0.1
 # Reliable, as ground_link sends them at the ground (its radio has dropped what it drops), with
 # room for a second of them at speed factor 20: a best-effort reader lost samples whenever this
@@ -72,7 +71,8 @@ class GroundObserver(Node):
     Without ``clock_domain_id`` it uses that copy.
     """
 
-    def __init__(self, namespace: str, context: Context, clock_domain_id: int | None = None) -> None:
+    def __init__(self, namespace: str, context: Context, clock_domain_id: int | None = None,
+                 stream_qos: QoSProfile = STREAM_QOS) -> None:
         super().__init__("ground_observer", namespace=namespace or None, context=context)
         self.clock = SimClock()
         self._clock_lock = threading.Lock()
@@ -92,25 +92,19 @@ class GroundObserver(Node):
             self._stopping = threading.Event()
             self._clock_thread = threading.Thread(target=self._spin_clock, name="uav_clock", daemon=True)
             self._clock_thread.start()
-        self.create_subscription(UInt8MultiArray, TELEMETRY, self._on_telemetry, STREAM_QOS, raw=True)
-        self.create_subscription(PoseStamped, topics.POSE, self._on_pose, STREAM_QOS, raw=True)
+        self.create_subscription(UInt8MultiArray, TELEMETRY, self._on_telemetry, stream_qos, raw=True)
+        self.create_subscription(PoseStamped, topics.POSE, self._on_pose, stream_qos, raw=True)
 
     def _spin_clock(self) -> None:
         while not self._stopping.is_set() and self._clock_context.ok():
             self._clock_executor.spin_once(timeout_sec=CLOCK_SPIN_S)
 
-    def _sim_at(self, wall_ns: int) -> int | None:
-        with self._clock_lock:
-            return self.clock.now_ns(wall_ns)
-
-    def _sim_now_ns(self, info: Mapping[str, int]) -> int | None:
-        # When DDS received it, not when this callback ran: the runner spins every 20 ms.
-        return self._sim_at(info.get("received_timestamp") or time.time_ns())
-
     def _on_clock(self, data: bytes, info: dict[str, int]) -> None:
         msg = deserialize_message(data, ClockMsg)
+        wall_ns = info.get("received_timestamp") or time.time_ns()
         with self._clock_lock:
-            self.clock.on_clock(stamp_to_ns(msg.clock), info.get("received_timestamp") or time.time_ns())
+            self.clock.on_clock(stamp_to_ns(msg.clock), wall_ns)
+            self.reception.on_clock(stamp_to_ns(msg.clock), wall_ns)
 
     def _on_telemetry(self, data: bytes) -> None:
         try:
@@ -120,20 +114,20 @@ class GroundObserver(Node):
         self.reception.on_frame(seq, stamp_ns)
 
     def _on_pose(self, data: bytes, info: dict[str, int]) -> None:
-        now = self._sim_now_ns(info)
-        if now is not None:
-            stamp = deserialize_message(data, PoseStamped).header.stamp
-            self.reception.on_pose_age((now - stamp_to_ns(stamp)) / NS_PER_MS)
+        stamp = deserialize_message(data, PoseStamped).header.stamp
+        self.reception.on_pose(stamp_to_ns(stamp), info.get("received_timestamp") or time.time_ns())
 
     def start(self) -> None:
         """The goal was sent: count from now on (sim time)."""
-        now = self._sim_at(time.time_ns())
-        self.reception.start(0 if now is None else now)
+        with self._clock_lock:
+            now = self.clock.now_ns(time.time_ns())
+            self.reception.start(0 if now is None else now)
 
     def stop(self) -> None:
-        now = self._sim_at(time.time_ns())
-        if now is not None:
-            self.reception.stop(now)
+        with self._clock_lock:
+            now = self.clock.now_ns(time.time_ns())
+            if now is not None:
+                self.reception.stop(now)
 
     def destroy_node(self) -> None:
         if self._clock_thread is not None:
@@ -149,7 +143,8 @@ class GroundObserver(Node):
         """The ``ground`` key of the mission report; ``link_status`` is ground_link's last status."""
         self.stop()
         period_ns = int(link_status.get("telemetry_period_ns", "0") or 0)
-        summary = self.reception.summary(period_ns)
+        with self._clock_lock:
+            summary = self.reception.summary(period_ns)
         summary["link_outages"] = int(link_status.get("outages", "0") or 0)
         summary["link_up_time_s"] = float(link_status.get("up_time_s", "nan"))
         summary["link_down_time_s"] = float(link_status.get("down_time_s", "nan"))
