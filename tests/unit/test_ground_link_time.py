@@ -4,10 +4,12 @@ stream's schedule and payload, and the ground's figures for the mission report."
 from __future__ import annotations
 
 import pytest
+from rclpy.serialization import serialize_message
 from sar_core.errors import ConfigError
 from sar_network.reception import GroundReception
 from sar_network.sim_clock import SimClock
-from sar_network.telemetry import TelemetrySchedule, decode_frame, encode_frame
+from sar_network.telemetry import TelemetrySchedule, decode_frame, decode_serialized_frame, encode_frame
+from std_msgs.msg import UInt8MultiArray
 
 MS = 1_000_000
 TICK = 100 * MS   # 10 Hz of sim time
@@ -55,6 +57,10 @@ def test_frame_payload_round_trips_and_a_short_one_is_refused() -> None:
     assert len(data) == 64 and decode_frame(data) == (7, 123 * MS)
     with pytest.raises(ConfigError, match="telemetry.data"):
         decode_frame(data[:10])
+    serialized = serialize_message(UInt8MultiArray(data=data))
+    assert decode_serialized_frame(serialized) == (7, 123 * MS)
+    with pytest.raises(ConfigError, match="telemetry"):
+        decode_serialized_frame(serialized[:20])
 
 
 def test_reception_counts_the_flight_span_and_its_longest_gap() -> None:

@@ -80,9 +80,10 @@ QOS_OF = {topics.POSE: SENSOR_QOS, topics.LINK: SENSOR_QOS, TELEMETRY: SENSOR_QO
           topics.DECISION: COMMAND_QOS, topics.GOAL: COMMAND_QOS}
 # The streams' publishers at the ground: what the radio loses, the emulator has dropped already;
 # the last hop to the ground station's nodes is reliable (KEEP_LAST: a slow reader never blocks
-# the writer), so that a loaded ground machine does not add losses of its own. Best-effort
+# the writer; 1000 messages: 5 s of a 10 Hz stream at speed factor 20), so that a loaded ground
+# machine does not add losses of its own. Best-effort
 # readers (sensor-data QoS) match it as well.
-GROUND_STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+GROUND_STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                                reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 GROUND_QOS_OF = {**QOS_OF, topics.POSE: GROUND_STREAM_QOS, topics.LINK: GROUND_STREAM_QOS,
                  TELEMETRY: GROUND_STREAM_QOS}

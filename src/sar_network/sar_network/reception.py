@@ -75,6 +75,7 @@ class GroundReception:
             "telemetry_delivered_pct": None, "longest_gap_s": None, "pose_age_ms_p50": None,
             "pose_age_ms_p99": None, "telemetry_sent": 0, "telemetry_received": 0,
             "poses_received": len(self._poses),
+            "span_sim_s": None if start is None or stop is None else round((stop - start) / NS_PER_S, 3),
         }
         ages = self.pose_ages_ms()
         if ages.size:

@@ -32,6 +32,25 @@ def decode_frame(data: bytes) -> tuple[int, int]:
     return int(seq), int(stamp_ns)
 
 
+# A serialized std_msgs/UInt8MultiArray with an empty layout (as ``encode_frame``'s messages are):
+# the CDR encapsulation (little endian), the layout (0 dimensions, data_offset), the data's length,
+# then the data.
+SERIALIZED_HEADER = struct.Struct("<4sIII")
+CDR_LITTLE_ENDIAN = b"\x00\x01\x00\x00"
+
+
+def decode_serialized_frame(data: bytes) -> tuple[int, int]:
+    """(seq, stamp_ns) straight from a serialized frame message, without deserializing its bytes
+    (a ground station counting hundreds a second); ConfigError for anything else."""
+    if len(data) < SERIALIZED_HEADER.size + HEADER.size:
+        raise ConfigError("telemetry", f"{len(data)} bytes", "a serialized frame message")
+    encapsulation, dims, _offset, length = SERIALIZED_HEADER.unpack_from(data)
+    if encapsulation != CDR_LITTLE_ENDIAN or dims != 0 or length < HEADER.size:
+        raise ConfigError("telemetry", data[:SERIALIZED_HEADER.size].hex(),
+                          "a little-endian CDR UInt8MultiArray with an empty layout and a frame")
+    return decode_frame(data[SERIALIZED_HEADER.size:SERIALIZED_HEADER.size + HEADER.size])
+
+
 def period_ns(rate_hz: float) -> int:
     return round(NS_PER_S / rate_hz)
 

@@ -31,7 +31,7 @@ from sar_network.config import MAX_DOMAIN_ID
 from sar_network.reception import GroundReception
 from sar_network.sim_clock import SimClock
 from sar_network.telemetry import TOPIC as TELEMETRY
-from sar_network.telemetry import decode_frame
+from sar_network.telemetry import decode_serialized_frame
 from sar_ros.encoding import stamp_to_ns
 from sar_ros.qos import CLOCK_QOS
 from std_msgs.msg import UInt8MultiArray
@@ -44,7 +44,7 @@ CLOCK_SPIN_S = 0.1
 # Reliable, as ground_link sends them at the ground (its radio has dropped what it drops), with
 # room for a second of them at speed factor 20: a best-effort reader lost samples whenever this
 # process lagged, which is not the link's doing.
-STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.RELIABLE,
+STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
 
 
@@ -108,7 +108,7 @@ class GroundObserver(Node):
 
     def _on_telemetry(self, data: bytes) -> None:
         try:
-            seq, stamp_ns = decode_frame(bytes(deserialize_message(data, UInt8MultiArray).data))
+            seq, stamp_ns = decode_serialized_frame(data)
         except ConfigError:
             return
         self.reception.on_frame(seq, stamp_ns)
