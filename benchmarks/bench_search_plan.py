@@ -65,7 +65,8 @@ def figures(world, radio_map, scenario, n: int, aware: bool) -> dict:
         "seen_pct": round(100.0 * float((seen & work).sum()) / max(1, int(work.sum())), 2),
         "longest_outage_s": round(max((t for _, _, t in stretches), default=0.0), 2),
         "stretches_over": int(sum(t > TIMEOUT_S + 1e-9 for _, _, t in stretches)),
-        "turns": [int(t) for t in plan.turns], "waypoints": [len(w) for w in plan.waypoints], "cpu_s": round(cpu_s, 2),
+        "turns": [int(t) for t in plan.turns], "waypoints": [len(w) for w in plan.waypoints],
+        "cpu_s": round(cpu_s, 2),
     }
 
 
