@@ -78,8 +78,8 @@ def run(speed: float, scenario: Path, ground_domain: int, sim_s: float, outage_s
     uav_exec = SingleThreadedExecutor()
     uav_exec.add_node(uav)
     # uav_sim's own pose publisher is best effort: so must this reader be.
-    best_effort = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.BEST_EFFORT,
-                             durability=DurabilityPolicy.VOLATILE)
+    best_effort = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
+                             reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
     direct = GroundObserver("", rclpy.get_default_context(), stream_qos=best_effort)
     direct.destroy_subscription(next(s for s in direct.subscriptions if s.topic_name == "/telemetry"))
     uav_exec.add_node(direct)
