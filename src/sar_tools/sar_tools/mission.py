@@ -133,7 +133,7 @@ class MissionSpec:
             args = ros_arguments(self.scenario.path, self.namespace, overrides)
             launches.append(NodeLaunch(package, executable, args))
         if self.ground_domain_id is not None:
-            overrides = {**self.common, **self.parameters.get(GROUND_LINK_NODE, {}),
+            overrides = {**self.common, **self.resolved_files, **self.parameters.get(GROUND_LINK_NODE, {}),
                          "ground_link.ground_domain_id": self.ground_domain_id}
             args = ros_arguments(self.scenario.path, self.namespace, overrides)
             launches.append(NodeLaunch(GROUND_LINK_PACKAGE, GROUND_LINK_NODE, args))
