@@ -166,7 +166,10 @@ def fly(
     def take(u: int, goal: Cell | None) -> None:
         """Plan the legs to UAV ``u``'s next waypoints until one needs a move (or none is left)."""
         while goal is not None:
-            path = leg(here[u], goal, runs[u])
+            try:
+                path = leg(here[u], goal, runs[u])
+            except ConfigError:
+                path = None   # a waypoint in an occupied cell: given up, as the arbiter refuses it
             if path is not None and len(path) > 1:
                 paths[u] = list(path[1:])
                 return
