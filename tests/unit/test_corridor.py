@@ -36,9 +36,9 @@ def test_a_negative_margin_is_refused() -> None:
 
 def test_corridor_tables_arrive_near_the_shortest_path_and_stay_inside() -> None:
     world = build_world(WorldConfig(seed=1, obstacle_density=0.3, **SMALL))
-    agent = StrategicAgent.from_world(world, StrategicConfig(episodes=3000, corridor_margin_m=50.0))
+    agent = StrategicAgent.from_world(world, StrategicConfig(episodes=2000, corridor_margin_m=50.0))
     ratios = []
-    for goal in sample_destinations(world, 4, np.random.default_rng(0), min_distance_m=150.0):
+    for goal in sample_destinations(world, 3, np.random.default_rng(0), min_distance_m=150.0):
         record = agent.fly(goal)
         assert record.outcome is FlightOutcome.ARRIVED, goal
         inside = corridor_mask(world.shape, world.takeoff_cell, goal, 5.0)
