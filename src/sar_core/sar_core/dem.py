@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import numpy.typing as npt
 
+from sar_core.data_files import scenario_data_file
 from sar_core.errors import ConfigError
 from sar_core.terrain import HEIGHT_QUANTUM_M, quantize_heights, resample_bilinear
 
@@ -192,7 +193,7 @@ def resolve_dem_path(path: str | Path) -> Path:
     """The file of a DEM path; ``matplotlib:NAME`` is NAME in matplotlib's sample data."""
     text = str(path)
     if not text.startswith(MATPLOTLIB_SCHEME):
-        return Path(text)
+        return scenario_data_file(text)
     from matplotlib import cbook
 
     name = text[len(MATPLOTLIB_SCHEME):]

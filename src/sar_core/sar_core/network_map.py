@@ -34,6 +34,7 @@ import numpy as np
 import numpy.typing as npt
 
 from sar_core import antenna, link_budget
+from sar_core.data_files import scenario_data_file
 from sar_core.errors import ConfigError
 from sar_core.grid import Grid
 from sar_core.los import los_points
@@ -118,7 +119,8 @@ def network_of(world_config: Any, radio: RadioConfig) -> Network:
     """The network of a scenario: ``radio.sites_file`` when given, else the single site of
     ``world.bs_*`` with the sectors, tilt, power and band of ``radio.*``."""
     if radio.sites_file:
-        return load_sites(radio.sites_file, world_config.size_x_m, world_config.size_y_m, world_config.origin)
+        sites_file = str(scenario_data_file(radio.sites_file))
+        return load_sites(sites_file, world_config.size_x_m, world_config.size_y_m, world_config.origin)
     return single_site_network(
         world_config.bs_site_xy_m,
         world_config.bs_antenna_height_m,
