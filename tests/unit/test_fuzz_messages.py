@@ -151,6 +151,7 @@ def test_any_proposal_message_gives_a_usable_proposal_or_a_reason(
 GUARD_WORLD = build_world(WorldConfig(
     seed=5, size_x_m=100.0, size_y_m=100.0, max_altitude_m=30.0, bs_xy_m=[50.0, 50.0],
     obstacle_density=0.3, obstacle_max_height_m=40.0, terrain_relief_m=5.0, takeoff_xy_m=[5.0, 5.0],
+    min_agl_m=0.0,  # the whole 30 m column, as before the flight band's 30 m floor
 ))
 FREE_CELLS = [tuple(int(v) for v in c) for c in np.argwhere(~GUARD_WORLD.occupied)]
 finite_q = st.floats(-1e6, 1e6) | st.sampled_from([0.0, -100.0, 100.0, 1e300, -1e300])
