@@ -43,8 +43,11 @@ $(BUILD_STAMP): $(DEPS_STAMP) $(SOURCES)
 
 build: $(BUILD_STAMP)
 
+# Two workers (pytest-xdist), one per core; a test file runs whole on one worker, so its module
+# fixtures (one mission flown for several tests) are built once. PYTEST_WORKERS=0 runs in one process.
+PYTEST_WORKERS ?= 2
 test: build lint $(TEST_DEPS_STAMP)
-	$(IN_WS) python -m pytest tests
+	$(IN_WS) python -m pytest -n $(PYTEST_WORKERS) --dist loadfile tests
 
 # The main job: one mission over real DDS (four node processes), report and figure in out/.
 demo: build
