@@ -13,7 +13,6 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>sar_core</exec_depend>
   <exec_depend>sar_ros</exec_depend>
-  <exec_depend>sar_planner</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <test_depend>python3-pytest</test_depend>

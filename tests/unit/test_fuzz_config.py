@@ -28,10 +28,10 @@ from sar_core.errors import ConfigError
 from sar_core.params import check_fields, field_specs, from_flat
 from sar_core.radio_map import RadioConfig
 from sar_core.scenario import PARAMS_KEY, load_scenario, parse_parameters
+from sar_core.store_config import StoreConfig
 from sar_core.world import WorldConfig
 from sar_coverage.coverage_agent import CoverageConfig
 from sar_coverage.radio_map_estimate import RadioEstimateConfig
-from sar_planner.store_config import StoreConfig
 from sar_planner.strategic_agent import StrategicConfig
 from sar_sim.autopilot_emulator import EmulatorConfig
 from sar_sim.mavlink_config import MavlinkConfig

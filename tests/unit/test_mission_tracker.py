@@ -12,12 +12,12 @@ from sar_arbiter.mission_tracker import MissionConfig, MissionTracker, Outcome
 from sar_arbiter.steps_to_goal import moves_to_goal
 from sar_core.actions import Action
 from sar_core.errors import ConfigError
+from sar_core.goal_validation import goal_cell
 from sar_core.grid import Grid
 from sar_core.reachability import reachable_mask
 from sar_core.reference_paths import shortest_path
 from sar_core.world import World, WorldConfig, build_world
 from sar_coverage.stamp_pairing import StampPairer
-from sar_planner.goal_validation import goal_cell
 
 THRESHOLD_DB = 10.0
 

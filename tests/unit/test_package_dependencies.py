@@ -57,3 +57,14 @@ def test_every_imported_module_is_an_exec_depend(package_dir: Path) -> None:
         elif ROSDEP_KEY.get(module, module) not in declared:
             missing.append(ROSDEP_KEY.get(module, module))
     assert not missing, f"{package_dir.name}/package.xml lacks <exec_depend> for: {', '.join(missing)}"
+
+
+# The node packages: none imports another (house style); a helper two of them need lives in
+# sar_core (pure) or sar_ros (rclpy glue). sar_tools, which starts them all, may import them.
+NODE_PACKAGES = {"sar_planner", "sar_coverage", "sar_arbiter", "sar_sim", "sar_search", "sar_network"}
+
+
+@pytest.mark.parametrize("package", sorted(NODE_PACKAGES))
+def test_a_node_package_imports_no_other_node_package(package: str) -> None:
+    others = imported_modules(REPO / "src" / package) & (NODE_PACKAGES - {package})
+    assert not others, f"{package} imports {sorted(others)}: move what both need to sar_core or sar_ros"

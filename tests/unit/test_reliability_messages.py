@@ -1,7 +1,7 @@
 """Bad messages at the conversion functions (issue 7, section 3): each is refused with a reason.
 
 The nodes turn messages into state with ``sar_ros.encoding`` (poses, links, proposals) and
-``sar_planner.goal_validation`` (goals); a node logs and counts the ConfigError these raise.
+``sar_core.goal_validation`` (goals); a node logs and counts the ConfigError these raise.
 Covered: NaN / inf / huge poses, poses outside the region (each face, and exactly on the far
 boundary), wrong ``frame_id``, goals inside obstacles / outside / unreachable, NaN and inf
 SNR or RSRP in ``link``, non-finite Q-values in proposals; out-of-order and duplicated link
@@ -17,9 +17,9 @@ import pytest
 from geometry_msgs.msg import PoseStamped
 from sar_arbiter.mission_tracker import MissionConfig, MissionTracker
 from sar_core.errors import ConfigError
+from sar_core.goal_validation import goal_cell
 from sar_core.reachability import reachable_mask
 from sar_core.world import WorldConfig, build_world
-from sar_planner.goal_validation import goal_cell
 from sar_ros.encoding import (
     decode_link,
     decode_proposal,

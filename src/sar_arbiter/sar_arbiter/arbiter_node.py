@@ -63,13 +63,13 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sar_core.errors import ConfigError
+from sar_core.goal_validation import goal_cell
 from sar_core.grid import Cell
 from sar_core.link_quality import outage_threshold_db, quality_name
 from sar_core.radio_map import RadioConfig
 from sar_core.reachability import reachable_mask
+from sar_core.strategic_config import StrategicConfig
 from sar_core.world import WorldConfig, build_world
-from sar_planner.goal_validation import goal_cell
-from sar_planner.strategic_agent import StrategicConfig
 from sar_ros.clock_restart import StampOrder, on_clock_restart
 from sar_ros.encoding import (
     Proposal,

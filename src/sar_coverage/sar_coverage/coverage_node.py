@@ -44,6 +44,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from sar_core.actions import action_names
 from sar_core.errors import ConfigError
+from sar_core.goal_validation import goal_cell
 from sar_core.grid import Cell
 from sar_core.link_quality import link_quality_map
 from sar_core.motion import PREFIX as MOTION_PREFIX
@@ -52,9 +53,8 @@ from sar_core.params import check_fields, spec, to_flat
 from sar_core.qtable_store import QTableStore, StoreError
 from sar_core.radio_map import RadioConfig
 from sar_core.reachability import reachable_mask
+from sar_core.store_config import StoreConfig
 from sar_core.world import WorldConfig, build_world, world_hash
-from sar_planner.goal_validation import goal_cell
-from sar_planner.store_config import StoreConfig
 from sar_ros.clock_restart import StampOrder, on_clock_restart
 from sar_ros.encoding import (
     decode_link,

@@ -37,12 +37,14 @@ from nav_msgs.msg import Path
 from rclpy.node import Node
 from sar_core.actions import action_names
 from sar_core.errors import ConfigError
+from sar_core.goal_validation import goal_cell
 from sar_core.grid import Cell
 from sar_core.motion import PREFIX as MOTION_PREFIX
 from sar_core.motion import MotionConfig
 from sar_core.qtable_store import StoreError
 from sar_core.reachability import reachable_mask
 from sar_core.rollout import FlightRecord
+from sar_core.store_config import StoreConfig
 from sar_core.world import WorldConfig, build_world
 from sar_ros.clock_restart import StampOrder, on_clock_restart
 from sar_ros.encoding import (
@@ -61,8 +63,6 @@ from sensor_msgs.msg import JointState
 
 from sar_planner.cell_path import CellPoses
 from sar_planner.goal_planner import Plan, PlanFlights, plan_arrives, train_plan
-from sar_planner.goal_validation import goal_cell
-from sar_planner.store_config import StoreConfig
 from sar_planner.strategic_agent import StrategicConfig
 from sar_ros import topics
 

@@ -25,12 +25,12 @@ from typing import Any
 
 import rclpy
 from sar_core.errors import ConfigError
+from sar_core.goal_validation import goal_cell as validated_goal_cell
 from sar_core.grid import Grid, GridConfig
 from sar_core.radio_map import RadioConfig, compute_radio_map
 from sar_core.reachability import reachable_mask
 from sar_core.scenario import list_scenarios, load_scenario
 from sar_core.world import build_world
-from sar_planner.goal_validation import goal_cell as validated_goal_cell
 from sar_ros.node_main import EXECUTOR_ENV, EXECUTORS
 
 from sar_tools.cli import UserError

@@ -15,10 +15,10 @@ import argparse
 from typing import Any
 
 from sar_core.errors import ConfigError
+from sar_core.goal_validation import goal_cell as validated_goal_cell
 from sar_core.radio_map import RadioConfig, compute_radio_map
 from sar_core.reachability import reachable_mask
 from sar_core.world import build_world
-from sar_planner.goal_validation import goal_cell as validated_goal_cell
 
 from sar_tools.bag_replay import NS_PER_S, BagError, read_flight
 from sar_tools.cli import UserError

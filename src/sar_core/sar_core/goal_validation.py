@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
+
 from sar_core.errors import ConfigError
 from sar_core.grid import Cell
 from sar_core.world import World
