@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 from sar_core.errors import ConfigError
 from sar_core.params import check_fields, spec
+
 from sar_search.plan import SensorConfig
 
 PREFIX = "search."
