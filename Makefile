@@ -55,8 +55,10 @@ demo: build
 	$(IN_WS) sar-uav world --scenario 1800mhz-15pct --png out/world.png
 	$(IN_WS) sar-uav mission --scenario 1800mhz-15pct --json out/mission.json --png out/mission.png
 
+# --no-cache: ruff's cache is keyed on each file's content, but whether an import is first-party
+# depends on the other packages present, so a cached pass hid an import-order error CI then saw.
 lint: $(TEST_DEPS_STAMP)
-	$(VENV)/bin/ruff check src tests benchmarks
+	$(VENV)/bin/ruff check --no-cache src tests benchmarks
 
 clean:
 	rm -rf build install log .colcon.lock
