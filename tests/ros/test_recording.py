@@ -209,7 +209,9 @@ def test_replay_rebuilds_the_live_report_and_figure_from_the_bag(flight: Recorde
         (d["mode"], d["reason"]) for d in live["degraded"]]
     assert abs(replayed["wall_time_s"]["flight"] - live["wall_time_s"]["flight"]) < 2.0
     lossy = {"flown", "measured_steps", "outage_steps", "outage_pct", "degraded", "wall_time_s", "recording"}
-    assert without(replayed, lossy) == without(live, lossy)
+    # The CPU of the node processes is read from /proc while they run: not in a bag.
+    assert replayed["cpu"] is None and live["cpu"]["per_node_s"]
+    assert without(replayed, lossy | {"cpu"}) == without(live, lossy | {"cpu"})
     assert png_path.read_bytes().startswith(b"\x89PNG")
 
 

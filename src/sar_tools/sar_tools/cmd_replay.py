@@ -91,6 +91,11 @@ def run(args: argparse.Namespace) -> int:
         supervision=Supervision(start_s, degraded=flight.trace.degraded_intervals(end_s)),
     )
     report["vehicle"] = vehicle_report(flight.mavlink, vehicle)
+    # The keys of a live report that a bag cannot give: the node processes' CPU time (read from
+    # /proc while they ran) and what a ground domain received (not recorded with --record). They
+    # stay, as null, so a program reads one layout from both commands.
+    report["ground"] = None
+    report["cpu"] = None
     print("\n".join([f"replayed from the bag {args.bag}", *summary_lines(report),
                      vehicle_line(report["vehicle"])]))
     if args.json:

@@ -207,6 +207,8 @@ class Mission:
                 said = f"its state is {state!r}" if state else "no status received"
                 lacking.append(f"{self.spec.namespace}/{check.node}: not {check.ready_state} ({said})")
         self.client.goal_subscribers = self.spec.goal_subscribers - self.goal_subscribers_gone()
+        if self.ground is not None:
+            lacking += self.ground.lacking()
         return lacking + self.client.lacking(AGENT_NODES)
 
     def ready(self) -> bool:

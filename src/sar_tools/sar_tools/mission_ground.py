@@ -92,8 +92,21 @@ class GroundObserver(Node):
             self._stopping = threading.Event()
             self._clock_thread = threading.Thread(target=self._spin_clock, name="uav_clock", daemon=True)
             self._clock_thread.start()
-        self.create_subscription(UInt8MultiArray, TELEMETRY, self._on_telemetry, stream_qos, raw=True)
-        self.create_subscription(PoseStamped, topics.POSE, self._on_pose, stream_qos, raw=True)
+        self._telemetry = self.create_subscription(
+            UInt8MultiArray, TELEMETRY, self._on_telemetry, stream_qos, raw=True)
+        self._pose = self.create_subscription(PoseStamped, topics.POSE, self._on_pose, stream_qos, raw=True)
+
+    def lacking(self) -> list[str]:
+        """What the ground side still lacks before the goal may go out, one line each: on a loaded
+        machine the match across the two domains can come after a short flight has ended, and the
+        ground would then count no telemetry at all."""
+        lacking = [f"{self.get_namespace()}/ground_observer: no {name} publisher matched yet (ground_link)"
+                   for name, subscription in (("telemetry", self._telemetry), ("pose", self._pose))
+                   if subscription.get_publisher_count() == 0]
+        with self._clock_lock:
+            if self.clock.now_ns(time.time_ns()) is None:
+                lacking.append(f"{self.get_namespace()}/ground_observer: no /clock received yet")
+        return lacking
 
     def _spin_clock(self) -> None:
         while not self._stopping.is_set() and self._clock_context.ok():
