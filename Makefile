@@ -43,11 +43,14 @@ $(BUILD_STAMP): $(DEPS_STAMP) $(SOURCES)
 
 build: $(BUILD_STAMP)
 
-# Two workers (pytest-xdist), one per core; a test file runs whole on one worker, so its module
-# fixtures (one mission flown for several tests) are built once. PYTEST_WORKERS=0 runs in one process.
-PYTEST_WORKERS ?= 2
+# One process by default, as CI runs it. `make test PYTEST_ARGS="-n 2 --dist loadfile"` runs two
+# pytest-xdist workers (each with its own ROS domain and radio-map cache): 10.5 min of tests
+# instead of about 13 here, but the tests that time themselves under their own load (the 1 kHz
+# link flood, the live view's client, the signed UDP link) then fail when the other worker's
+# nodes take the cores, so CI keeps one process.
+PYTEST_ARGS ?=
 test: build lint $(TEST_DEPS_STAMP)
-	$(IN_WS) python -m pytest -n $(PYTEST_WORKERS) --dist loadfile tests
+	$(IN_WS) python -m pytest $(PYTEST_ARGS) tests
 
 # The main job: one mission over real DDS (four node processes), report and figure in out/.
 demo: build

@@ -1,4 +1,4 @@
-"""Load and soak over real DDS (issue 7, section 4): missions back to back, and SNR at 1 kHz for 60 s.
+"""Load and soak over real DDS (issue 7, section 4): missions back to back, and SNR at 1 kHz.
 
 One set of the four mission nodes (separate processes, ``use_sim_time``, the small world of
 ``helpers.flight_graph``, sim speed factor 10) flies mission after mission: goal, arrival,
@@ -9,8 +9,8 @@ missions and prints the figures; this module keeps to what the issue bounds:
 * missions back to back: every one arrives; no node gains a thread or a child process, no
   other process appears in the namespace, and no node's memory grows by 10 % or more after
   the warm-up missions;
-* ``link`` at 1 kHz for 60 s (helpers/link_flood.py, a process of its own, 1 % of the
-  samples with a NaN SNR; a second one times the answers to each pose) into the coverage
+* ``link`` at 1 kHz for ``FLOOD_S`` (25 s; the benchmark's 60 s) (helpers/link_flood.py, a
+  process of its own, 1 % of the samples with a NaN SNR; a second one times the answers to each pose) into the coverage
   agent and the arbiter while missions go on: their memory grows by less than 10 % after a
   10 s warm-up, the NaN samples they take are refused and counted once, every mission
   arrives, and both agents answer 99 % of the poses within the arbiter's own deadline
@@ -46,7 +46,9 @@ MISSION_TIMEOUT_S = 60.0
 MISSIONS = 5
 WARM_UP_MISSIONS = 2
 MEMORY_GROWTH_BOUND = 0.10      # issue 7: under 10 % growth
-FLOOD_S = 60.0
+# 25 s here (a 15 s window after the warm-up) to keep CI short; the issue's 60 s run, with the
+# same bounds and its figures printed, is benchmarks/bench_soak.py (--flood-s 60, its default).
+FLOOD_S = 25.0
 FLOOD_RATE_HZ = 1000.0
 BAD_EVERY = 100
 FLOOD_WARM_UP_S = 10.0
@@ -87,7 +89,7 @@ def _counted(graph: FlightGraph, name: str) -> int:
     return int(graph.status(name).get("bad_messages", "0"))
 
 
-def test_snr_at_1_khz_for_60_s_keeps_memory_bounded_and_decisions_on_time(
+def test_snr_at_1_khz_keeps_memory_bounded_and_decisions_on_time(
     graph: FlightGraph, tmp_path: Path
 ) -> None:
     bad_before = {name: _counted(graph, name) for name in ("coverage_agent", "arbiter")}
