@@ -10,9 +10,9 @@ missions and prints the figures; this module keeps to what the issue bounds:
   other process appears in the namespace, and no node's memory grows by 10 % or more after
   the warm-up missions;
 * ``link`` at 1 kHz for ``FLOOD_S`` (25 s; the benchmark's 60 s) (helpers/link_flood.py, a
-  process of its own, 1 % of the samples with a NaN SNR; a second one times the answers to each pose) into the coverage
-  agent and the arbiter while missions go on: their memory grows by less than 10 % after a
-  10 s warm-up, the NaN samples they take are refused and counted once, every mission
+  process of its own, 1 % of the samples with a NaN SNR; a second one times the answers to each
+  pose) into the coverage agent and the arbiter while missions go on: their memory grows by
+  less than 10 % after a 10 s warm-up, the NaN samples they take are refused and counted once, every mission
   arrives, and both agents answer 99 % of the poses within the arbiter's own deadline
   (``arbiter.proposal_timeout_s``).
 """
