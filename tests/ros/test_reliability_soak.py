@@ -9,7 +9,7 @@ missions and prints the figures; this module keeps to what the issue bounds:
 * missions back to back: every one arrives; no node gains a thread or a child process, no
   other process appears in the namespace, and no node's memory grows by 10 % or more after
   the warm-up missions;
-* ``link`` at 1 kHz for ``FLOOD_S`` (25 s; the benchmark's 60 s) (helpers/link_flood.py, a
+* ``link`` at 1 kHz for ``FLOOD_S`` (60 s, as benchmarks/bench_soak.py) (helpers/link_flood.py, a
   process of its own, 1 % of the samples with a NaN SNR; a second one times the answers to each
   pose) into the coverage agent and the arbiter while missions go on: their memory grows by
   less than 10 % after a 10 s warm-up, the NaN samples they take are refused and counted once, every mission
@@ -46,9 +46,9 @@ MISSION_TIMEOUT_S = 60.0
 MISSIONS = 5
 WARM_UP_MISSIONS = 2
 MEMORY_GROWTH_BOUND = 0.10      # issue 7: under 10 % growth
-# 25 s here (a 15 s window after the warm-up) to keep CI short; the issue's 60 s run, with the
-# same bounds and its figures printed, is benchmarks/bench_soak.py (--flood-s 60, its default).
-FLOOD_S = 25.0
+# The issue's 60 s. A 25 s flood failed its own >= 90 % of 1 kHz sent in a quiet fresh-clone run
+# (22 249 of 25 000): the sender's start-up is not amortised over so short a run.
+FLOOD_S = 60.0
 FLOOD_RATE_HZ = 1000.0
 BAD_EVERY = 100
 FLOOD_WARM_UP_S = 10.0
