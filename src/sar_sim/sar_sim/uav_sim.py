@@ -34,7 +34,7 @@ import numpy as np
 import numpy.typing as npt
 from sar_core.grid import Cell, Grid
 from sar_core.link_failsafe import FAILSAFE_ACTIONS
-from sar_core.motion import M30T_MAX_CLIMB_MPS, M30T_MAX_DESCENT_MPS, MotionConfig, segment_speed_mps
+from sar_core.motion import MotionConfig, segment_speed_mps
 from sar_core.params import check_fields, spec
 from sar_core.world import World
 
@@ -43,8 +43,9 @@ NS_PER_S = 1_000_000_000
 
 
 @dataclass(frozen=True)
-class SimConfig:
-    """Parameters ``sim.<name>`` of the simulator node."""
+class SimConfig(MotionConfig):
+    """Parameters ``sim.<name>`` of the simulator node; the speed limits (max_speed_mps,
+    max_climb_mps, max_descent_mps) are MotionConfig's, declared once there for the sim and the agents."""
 
     publish_clock: bool = spec(True, "Publish sim time on /clock (other nodes run with use_sim_time)")
     speed_factor: float = spec(
@@ -57,18 +58,6 @@ class SimConfig:
     )
     status_rate_hz: float = spec(
         2.0, "Rate of the periodic status message, in sim time (also sent on every event)", "Hz",
-        min_value=0.0, min_exclusive=True, max_value=100.0,
-    )
-    max_speed_mps: float = spec(
-        15.0, "Maximum (and cruise) speed of the UAV (paper Table I)", "m/s",
-        min_value=0.0, min_exclusive=True, max_value=100.0,
-    )
-    max_climb_mps: float = spec(
-        M30T_MAX_CLIMB_MPS, "Maximum climb rate (DJI Matrice 30T: 6 m/s; docs/world.md)", "m/s",
-        min_value=0.0, min_exclusive=True, max_value=100.0,
-    )
-    max_descent_mps: float = spec(
-        M30T_MAX_DESCENT_MPS, "Maximum descent rate (DJI Matrice 30T: 5 m/s; docs/world.md)", "m/s",
         min_value=0.0, min_exclusive=True, max_value=100.0,
     )
     seed: int = spec(0, "Seed of the link measurement noise and fading", min_value=0, max_value=2**32 - 1)
