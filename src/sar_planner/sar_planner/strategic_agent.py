@@ -101,7 +101,6 @@ class StrategicAgent:
         self.takeoff_cell = self._check_free("takeoff_cell", takeoff_cell)
         self.takeoff_state = self.grid.flat_index(self.takeoff_cell)
         self._takeoff_component = free_component(self.occupied, self.takeoff_cell, self.config.connectivity)
-        self._cells = np.indices(self.shape).reshape(3, -1).T.astype(np.int64)  # [S, 3]
         self._tables: dict[Cell, TrainingResult] = {}
         self.motion = motion
         self._slowdown = slowdowns(self.config.connectivity, motion)  # [A], horizontal cell moves
@@ -164,9 +163,14 @@ class StrategicAgent:
         terminal = self.terminal if terminal is None else terminal
         at = slice(None) if rows is None else rows
         cfg = self.config
-        goal = np.asarray(goal_cell, dtype=np.int64)
-        dist2 = np.sum((self._cells - goal) ** 2, axis=1)  # squared distance in cells: exact integers
-        closer = dist2[self.next_state[at]] < dist2[at, None]
+        # Squared distances in cells (exact integers), of the states needed only: with ``rows``
+        # (a corridor) the whole-region arrays would cost more than the training itself.
+        if rows is None:
+            dist2 = self._goal_dist2(np.arange(self.next_state.shape[0]), goal_cell)
+            closer = dist2[self.next_state] < dist2[:, None]
+        else:
+            here = self._goal_dist2(rows, goal_cell)
+            closer = self._goal_dist2(self.next_state[rows], goal_cell) < here[:, None]
         reward = np.where(closer, cfg.reward_closer, cfg.penalty_farther)
         if self.slows_moves:
             reward = reward - self._slowdown[None, :] * ((cfg.reward_closer - cfg.penalty_farther) / 2.0)
@@ -193,21 +197,45 @@ class StrategicAgent:
         at = slice(None) if rows is None else rows
         cfg = self.config
         reward = self.reward_table(goal_cell, with_obstacles=False, rows=rows)
-        offset = np.abs(self._cells - np.asarray(goal_cell, dtype=np.int64))
-        steps = offset.sum(axis=1) if cfg.connectivity == 6 else offset.max(axis=1)
-        # From h >= 1 moves away: h - 1 closer-rewards, then the arrival reward.
-        g = cfg.gamma
-        before = np.maximum(steps - 1, 0).astype(np.float64)
-        if g == 1.0:
-            value = cfg.reward_closer * before + cfg.arrival_reward
-        else:
-            value = cfg.reward_closer * (1.0 - g**before) / (1.0 - g) + g**before * cfg.arrival_reward
         next_state = self.next_state[at]
-        q = reward + g * value[next_state]
+        # The value of each next state; for the whole region computed once per state, then gathered.
+        if rows is None:
+            value_next = self._open_value(np.arange(next_state.shape[0]), goal_cell)[next_state]
+        else:
+            value_next = self._open_value(next_state, goal_cell)
+        g = cfg.gamma
+        q = reward + g * value_next
         goal_state = self.grid.flat_index(goal_cell)
         q = np.where(next_state == goal_state, cfg.arrival_reward, q)
         q = np.where(terminal[at], cfg.crash_penalty, q)
         return np.ascontiguousarray(q, dtype=np.float32)
+
+    def _goal_offsets(
+        self, states: npt.NDArray[np.integer], goal_cell: Cell
+    ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+        """|i - gi|, |j - gj|, |k - gk| of flat ``states`` (any shape), in cells."""
+        _, ny, nz = self.shape
+        i, rest = np.divmod(np.asarray(states, dtype=np.int64), ny * nz)
+        j, k = np.divmod(rest, nz)
+        gi, gj, gk = (int(v) for v in goal_cell)
+        return np.abs(i - gi), np.abs(j - gj), np.abs(k - gk)
+
+    def _goal_dist2(self, states: npt.NDArray[np.integer], goal_cell: Cell) -> npt.NDArray[np.int64]:
+        """Squared distance in cells from flat ``states`` to the goal (exact integers)."""
+        di, dj, dk = self._goal_offsets(states, goal_cell)
+        return di * di + dj * dj + dk * dk
+
+    def _open_value(self, states: npt.NDArray[np.integer], goal_cell: Cell) -> npt.NDArray[np.float64]:
+        """Discounted return of a shortest obstacle-free flight from flat ``states`` to the goal."""
+        cfg = self.config
+        di, dj, dk = self._goal_offsets(states, goal_cell)
+        steps = di + dj + dk if cfg.connectivity == 6 else np.maximum(np.maximum(di, dj), dk)
+        # From h >= 1 moves away: h - 1 closer-rewards, then the arrival reward.
+        g = cfg.gamma
+        before = np.maximum(steps - 1, 0).astype(np.float64)
+        if g == 1.0:
+            return cfg.reward_closer * before + cfg.arrival_reward
+        return cfg.reward_closer * (1.0 - g**before) / (1.0 - g) + g**before * cfg.arrival_reward
 
     # ------------------------------------------------------------------ training
 
