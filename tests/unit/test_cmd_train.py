@@ -13,6 +13,7 @@ from sar_core.radio_map import RadioConfig, compute_radio_map
 from sar_core.scenario import load_scenario
 from sar_core.world import build_world, world_hash
 from sar_coverage.coverage_agent import CoverageAgent, CoverageConfig
+from sar_planner.goal_planner import store_config
 from sar_planner.strategic_agent import StrategicConfig
 from sar_tools.cli import main
 from sar_tools.plot_training import moving_average
@@ -87,7 +88,7 @@ def test_trains_both_agents_into_a_store_the_nodes_can_load(
         ["coverage-900mhz.qtab", "coverage-2100mhz.qtab", "reward-coverage.png", "reward-strategic.png"]
         + [f"strategic-{'_'.join(map(str, g))}.qtab" for g in s["strategic"]["destinations"]]
     )
-    # The coverage table loads under exactly the key and config the coverage node uses.
+    # Each table loads under exactly the key and config its node uses.
     store = QTableStore(store_dir)
     radio = scenario.section(RadioConfig, "radio.")
     band = RadioConfig(**{**radio.__dict__, "f_mhz": 900.0})
@@ -98,11 +99,11 @@ def test_trains_both_agents_into_a_store_the_nodes_can_load(
     assert table.dtype == np.float32 and np.all(np.isfinite(table))
     goal = "_".join(map(str, s["strategic"]["destinations"][0]))
     strategic = scenario.section(StrategicConfig, "strategic.")
-    store.load("strategic", goal, world_hash=world_hash(world), config=to_flat(strategic, "strategic."))
+    store.load("strategic", goal, world_hash=world_hash(world), config=store_config(strategic, None))
     # ... and is refused for the paper's hyperparameters.
     with pytest.raises(StaleTableError, match="strategic.gamma"):
         store.load("strategic", goal, world_hash=world_hash(world),
-                   config=to_flat(StrategicConfig.paper(episodes=120), "strategic."))
+                   config=store_config(StrategicConfig.paper(episodes=120), None))
 
 
 def test_figures_over_three_scenarios_with_paper_hyperparameters(

@@ -2,15 +2,19 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 from sar_core.corridor import corridor_mask
 from sar_core.errors import ConfigError
+from sar_core.grid import Grid, GridConfig
 from sar_core.reachability import sample_destinations
 from sar_core.reference_paths import path_length_m, shortest_path
 from sar_core.rollout import FlightOutcome
 from sar_core.world import WorldConfig, build_world
 from sar_coverage.coverage_agent import CoverageAgent, CoverageConfig
+from sar_planner.goal_planner import FIRST_SOURCE, PlanFlights, first_plan, store_config, train_plan
 from sar_planner.strategic_agent import StrategicAgent, StrategicConfig
 
 SMALL = {"size_x_m": 300.0, "size_y_m": 300.0, "max_altitude_m": 50.0, "bs_xy_m": [150.0, 150.0],
@@ -80,3 +84,54 @@ def test_coverage_corridor_goal_table_is_the_exact_optimum_inside_the_corridor(s
     values = agent.q_table.max(axis=1)
     assert np.allclose(values[free], walled.q_table.max(axis=1)[free], atol=1e-4)
     assert (agent.q_table[~inside.ravel()] < values[free].min() * 10).all()   # leaving costs more
+
+
+def test_first_table_is_a_narrow_corridor_table_that_arrives() -> None:
+    world = build_world(WorldConfig(seed=1, obstacle_density=0.3, **SMALL))
+    config = StrategicConfig(episodes=2000, corridor_margin_m=100.0, first_corridor_margin_m=50.0,
+                             first_episodes=500)
+    shared = PlanFlights(world, config).agent
+    for goal in sample_destinations(world, 3, np.random.default_rng(0), min_distance_m=150.0):
+        plan = first_plan(world, config, goal, shared=shared)
+        assert plan is not None and plan.source == FIRST_SOURCE, goal
+        # Trained in the 5-cell corridor: every other row holds the crash penalty.
+        narrow = corridor_mask(world.shape, world.takeoff_cell, goal, 5.0).ravel()
+        assert (plan.q[~narrow] == config.crash_penalty).all()
+        assert (plan.q[narrow] != config.crash_penalty).any()
+        record = PlanFlights(world, config).flight(plan, world.takeoff_cell)
+        assert record.outcome is FlightOutcome.ARRIVED
+        assert all(narrow[world.grid.flat_index(c)] for c in record.cells)
+        full = train_plan(world, config, goal, shared=shared)
+        assert full.source == "trained" and (full.q[narrow] != plan.q[narrow]).any()
+
+
+def test_no_first_table_when_off_or_cut_off() -> None:
+    occupied = np.zeros((12, 12, 1), dtype=bool)
+    occupied[6, :11, 0] = True                  # a wall with its one gap at j = 11
+    world = SimpleNamespace(occupied=occupied, takeoff_cell=(0, 0, 0), shape=occupied.shape,
+                            grid=Grid(GridConfig(120.0, 120.0, 10.0, 10.0)))
+    cut = StrategicConfig(episodes=2000, first_corridor_margin_m=20.0)
+    assert first_plan(world, cut, (11, 0, 0)) is None                      # the gap is 11 cells off the line
+    assert first_plan(world, StrategicConfig(episodes=2000), (11, 0, 0)) is None   # off (margin 0)
+    assert first_plan(world, cut, (0, 11, 0)) is not None                  # same side of the wall
+
+
+def test_a_shared_agent_trains_the_same_table_as_a_new_one() -> None:
+    world = build_world(WorldConfig(seed=2, obstacle_density=0.3, **SMALL))
+    config = StrategicConfig(episodes=500, corridor_margin_m=60.0)
+    shared = StrategicAgent.from_world(world, StrategicConfig(episodes=7))
+    goal = sample_destinations(world, 1, np.random.default_rng(3), min_distance_m=150.0)[0]
+    assert np.array_equal(train_plan(world, config, goal, shared=shared).q, train_plan(world, config, goal).q)
+    with pytest.raises(ConfigError, match="strategic.connectivity"):
+        shared.sharing(StrategicConfig(connectivity=26))
+
+
+def test_the_first_table_fields_leave_the_stored_table_key_alone() -> None:
+    plain = StrategicConfig(corridor_margin_m=500.0)
+    staged = StrategicConfig(corridor_margin_m=500.0, first_corridor_margin_m=100.0, first_episodes=300)
+    assert store_config(plain, None) == store_config(staged, None)
+    first = staged.first_table()
+    assert plain.first_table() is None and first is not None
+    assert (first.corridor_margin_m, first.episodes, first.first_table()) == (100.0, 300, None)
+    with pytest.raises(ConfigError, match="strategic.first_episodes"):
+        StrategicConfig(first_episodes=2.5)

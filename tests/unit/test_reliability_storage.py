@@ -28,11 +28,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from sar_core.params import to_flat
 from sar_core.qtable_store import LoadOutcome, QTableStore, StoreWriteError
 from sar_core.rollout import FlightOutcome
 from sar_core.world import WorldConfig, build_world, world_hash
-from sar_planner.goal_planner import PlanFlights, train_plan
+from sar_planner.goal_planner import PlanFlights, store_config, train_plan
 from sar_planner.strategic_agent import StrategicConfig
 
 from sar_core import atomic_file, qtable_store
@@ -339,7 +338,7 @@ def test_read_only_directory_gives_a_clear_error_and_the_flight_runs_from_memory
     assert "kept in memory only" in plan.store_message
     assert _arrives(small_world, plan)
     assert path.read_bytes() == before
-    expected = to_flat(stale, StrategicConfig.PREFIX)
+    expected = store_config(stale, None)
     stored = QTableStore(directory).load(
         "strategic", "_".join(map(str, goal)), world_hash=world_hash(small_world), config=expected,
     )

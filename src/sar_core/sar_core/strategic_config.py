@@ -7,7 +7,7 @@ an agent package. ``sar_planner.strategic_agent`` documents the rewards it sets.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import ClassVar
 
 import numpy as np
@@ -83,10 +83,30 @@ class StrategicConfig(QLearningConfig):
         "crash (a wall); 0: the whole region. Large regions only (docs/learning.md 'Scale')", "m",
         min_value=0.0, max_value=1e6,
     )
+    first_corridor_margin_m: float = spec(
+        0.0, "A first, quick table per goal (and re-plan) in the narrower corridor within this horizontal "
+        "distance of the anchor-goal line, flown until the table of corridor_margin_m is ready: the "
+        "first setpoint waits for it only (used only if its greedy flight from the anchor arrives); "
+        "0: none. Large regions only (docs/learning.md 'Scale')", "m",
+        min_value=0.0, max_value=1e6,
+    )
+    first_episodes: int = spec(
+        2000, "Training episodes of the first table (first_corridor_margin_m)", "",
+        min_value=1, max_value=100_000_000,
+    )
+
+    def first_table(self) -> StrategicConfig | None:
+        """The configuration of the first table (``first_corridor_margin_m``), None when it is off."""
+        if self.first_corridor_margin_m <= 0.0:
+            return None
+        return replace(
+            self, corridor_margin_m=self.first_corridor_margin_m, episodes=self.first_episodes,
+            first_corridor_margin_m=0.0,
+        )
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        for name in ("connectivity", "rollout_max_steps"):
+        for name in ("connectivity", "rollout_max_steps", "first_episodes"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
                 raise ConfigError(self.PREFIX + name, value, "a whole number")

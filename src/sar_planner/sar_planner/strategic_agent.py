@@ -47,6 +47,7 @@ Training (tuned defaults; ``StrategicConfig.paper()`` gives the paper's set-up)
 
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import dataclass, replace
 
@@ -61,6 +62,10 @@ from sar_core.reference_paths import free_component
 from sar_core.rollout import FlightRecord, greedy_rollout
 from sar_core.strategic_config import StrategicConfig
 from sar_core.transitions import cached_transitions
+
+
+class CorridorCutOff(Exception):
+    """The corridor of a ``corridor_only`` training cuts the anchor off the goal."""
 
 
 @dataclass(frozen=True)
@@ -242,8 +247,14 @@ class StrategicAgent:
     def _seed_sequence(self, goal_state: int) -> np.random.SeedSequence:
         return np.random.SeedSequence([self.config.seed, goal_state])
 
-    def train(self, goal_cell: object, start_cell: Cell | None = None) -> TrainingResult:
-        """Train (or return the cached) table for ``goal_cell``. Raises ConfigError('goal') for a bad goal."""
+    def train(
+        self, goal_cell: object, start_cell: Cell | None = None, *, corridor_only: bool = False
+    ) -> TrainingResult:
+        """Train (or return the cached) table for ``goal_cell``. Raises ConfigError('goal') for a bad goal.
+
+        A corridor that cuts the anchor off the goal falls back to the whole region, unless
+        ``corridor_only``: then ``CorridorCutOff`` is raised before any training.
+        """
         goal = self.check_goal(goal_cell, start_cell)
         if goal in self._tables:
             return self._tables[goal]
@@ -251,7 +262,13 @@ class StrategicAgent:
         cfg = self.config
         goal_state = self.grid.flat_index(goal)
         anchor_cell = self.takeoff_cell if start_cell is None else start_cell
-        component, terminal = self._corridor(anchor_cell, goal)
+        corridor = self._corridor(anchor_cell, goal)
+        if corridor is None and corridor_only:
+            raise CorridorCutOff(f"the {cfg.corridor_margin_m:g} m corridor cuts {anchor_cell} off {goal}")
+        if corridor is None:
+            component, terminal = free_component(self.occupied, goal, cfg.connectivity), self.terminal
+        else:
+            component, terminal = corridor
         # In a corridor only its rows are computed: episodes never step from another state.
         rows = None if terminal is self.terminal else np.flatnonzero(component.ravel())
         reward = self._crash_outside(self.reward_table(goal, terminal=terminal, rows=rows), rows)
@@ -289,10 +306,10 @@ class StrategicAgent:
 
     def _corridor(
         self, anchor: Cell, goal: Cell
-    ) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+    ) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_]] | None:
         """The cells where episodes start (the goal's free component, within the corridor) and
-        the terminal (crash) moves, [S, A]: into obstacles, and out of the corridor. The whole
-        region when ``corridor_margin_m`` is 0 or the corridor cuts the anchor off the goal."""
+        the terminal (crash) moves, [S, A]: into obstacles, and out of the corridor. None when
+        ``corridor_margin_m`` is 0 or the corridor cuts the anchor off the goal."""
         cfg = self.config
         if cfg.corridor_margin_m > 0.0:
             margin_cells = cfg.corridor_margin_m / self.grid.cell_size_m
@@ -300,7 +317,7 @@ class StrategicAgent:
             inside = free_component(walled, goal, cfg.connectivity)
             if inside[anchor]:
                 return inside, walled.ravel()[self.next_state]
-        return free_component(self.occupied, goal, cfg.connectivity), self.terminal
+        return None
 
     def set_table(self, goal_cell: object, q: npt.NDArray[np.float32]) -> None:
         """Use a table trained earlier (e.g. loaded from the Q-table store) for ``goal_cell``."""
@@ -354,6 +371,21 @@ class StrategicAgent:
             pi.__getitem__, self.next_state, self.occupied_flat, self.grid.flat_index(start),
             self.grid.flat_index(goal), self.config.rollout_max_steps, grid=self.grid,
         )
+
+    def sharing(self, config: StrategicConfig) -> StrategicAgent:
+        """An agent over the same world and vehicle with ``config``, sharing this one's read-only
+        arrays (transitions, terminal moves, take-off component) and none of its tables.
+
+        Building those arrays costs about 0.5 s at 25 km^2, more than a corridor table's
+        training; the action set must stay the same (they depend on it).
+        """
+        if config.connectivity != self.config.connectivity:
+            accepted = f"{self.config.connectivity}, as the shared agent's"
+            raise ConfigError("strategic.connectivity", config.connectivity, accepted)
+        twin = copy.copy(self)
+        twin.config = config
+        twin._tables = {}
+        return twin
 
     def with_config(self, **changes: object) -> StrategicAgent:
         """A new agent over the same world with some config fields changed (tables not shared)."""

@@ -23,6 +23,12 @@ user's ``goal`` topic is the arbiter's alone: it checks the goal and refuses a b
   flight would not arrive (the UAV was led where the table is poor), the table
   is re-planned, anchored at this cell (once per cell and goal; see ``goal_planner``); no
   further proposal goes out until the new table is ready, so the arbiter holds for that time.
+* With ``strategic.first_corridor_margin_m`` (large regions) each training is two: a quick
+  first table in that narrow corridor (``goal_planner.first_plan``; used only if its greedy
+  flight from the anchor arrives), which the proposals use at once, then the full table of
+  ``corridor_margin_m``, swapped in when ready. So the first setpoint after a goal or a
+  re-plan waits for the quick table only. A first table that would not arrive from a cell
+  the UAV enters is dropped, and the node waits for the full one.
 """
 
 from __future__ import annotations
@@ -62,7 +68,7 @@ from sar_ros.qos import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
 from sensor_msgs.msg import JointState
 
 from sar_planner.cell_path import CellPoses
-from sar_planner.goal_planner import Plan, PlanFlights, plan_arrives, train_plan
+from sar_planner.goal_planner import FIRST_SOURCE, Plan, PlanFlights, first_plan, plan_arrives, train_plan
 from sar_planner.strategic_agent import StrategicConfig
 from sar_ros import topics
 
@@ -162,22 +168,37 @@ class StrategicNode(Node):
         self._start_training(cell, None)
 
     def _start_training(self, goal: Cell, anchor: Cell | None) -> None:
-        """Drop the current table and train a new one on the worker thread."""
+        """Drop the current table and train a new one on the worker thread.
+
+        With ``strategic.first_corridor_margin_m`` the worker first trains the quick table of
+        the narrow corridor (``goal_planner.first_plan``), which serves the proposals until
+        the full table, trained next, replaces it.
+        """
         with self._lock:
             self._generation += 1
             generation = self._generation
             self._plan, self._planned_cells = None, set()
             self._state = "training"
             config = self.config
+            shared = self.flights.agent
         self._publish_status()
         store_dir = self.params.get(StoreConfig).directory
-        future = self._trainer.submit(train_plan, self.world, config, goal, anchor, store_dir, self.motion)
+        if config.first_table() is not None:
+            first = self._trainer.submit(first_plan, self.world, config, goal, anchor, self.motion, shared)
+            first.add_done_callback(lambda f: self._on_trained(f, generation))
+        future = self._trainer.submit(
+            train_plan, self.world, config, goal, anchor, store_dir, self.motion, shared
+        )
         future.add_done_callback(lambda f: self._on_trained(f, generation))
 
     def _on_trained(self, future: Future, generation: int) -> None:
-        """Worker thread: swap the new plan in, unless a newer goal superseded it."""
+        """Worker thread: swap the new plan in, unless a newer goal superseded it.
+
+        A first table (``Plan.source`` "first") is swapped in only while no table serves the
+        goal; None (no usable first table) changes nothing.
+        """
         try:
-            plan: Plan = future.result()
+            plan: Plan | None = future.result()
         except (ConfigError, StoreError) as error:
             with self._lock:
                 self._state = "refused"
@@ -186,13 +207,15 @@ class StrategicNode(Node):
             self.get_logger().error(f"training refused: {error}")
             self._publish_status()
             return
+        if plan is None:
+            return
         if plan.store_message:
             # A stale, corrupt or unwritable store is the user's to fix: warn, keep flying.
             self.get_logger().warning(f"store: {plan.source}: {plan.store_message}")
         with self._lock:
-            if generation != self._generation:
+            if generation != self._generation or (plan.source == FIRST_SOURCE and self._plan is not None):
                 return
-            self._plan = plan
+            self._plan, self._planned_cells = plan, set()
             self._plan_version += 1
             self._state = "ready"
         anchor = "take-off" if plan.anchor is None else f"cell {list(plan.anchor)}"
@@ -236,6 +259,9 @@ class StrategicNode(Node):
         if cell in self._planned_cells:
             return
         record = self.flights.flight(plan, cell)
+        if not plan_arrives(record) and plan.source == FIRST_SOURCE:
+            self._drop_first(plan, cell, record)
+            return
         if not plan_arrives(record) and cell not in self._replanned:
             self._replan(plan, cell, record)
             return
@@ -255,6 +281,23 @@ class StrategicNode(Node):
             self.refused_poses += 1
             self.last_refusal = f"pose {reason}"
         self.get_logger().warning(f"pose refused: {reason}", throttle_duration_sec=5.0)
+        self._publish_status()
+
+    def _drop_first(self, plan: Plan, cell: Cell, record: FlightRecord) -> None:
+        """The first table does not arrive from ``cell``: wait for the full table, training next.
+
+        A re-plan would queue behind the full table on the one worker; the full table's wider
+        corridor is checked from where the UAV is when it is ready (and re-planned from if need be).
+        """
+        with self._lock:
+            if self._plan is not plan:
+                return
+            self._plan, self._planned_cells = None, set()
+            self._state = "training"
+        self.get_logger().info(
+            f"first table's greedy flight from {list(cell)} would end {record.outcome.value}: "
+            "waiting for the full table"
+        )
         self._publish_status()
 
     def _replan(self, plan: Plan, cell: Cell, record: FlightRecord) -> None:

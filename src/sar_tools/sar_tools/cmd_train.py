@@ -37,6 +37,7 @@ from sar_core.world import build_world, world_hash
 from sar_coverage.coverage_agent import CoverageAgent, CoverageConfig
 from sar_coverage.radio_map_estimate import PREFIX as ESTIMATE_PREFIX
 from sar_coverage.radio_map_estimate import RadioEstimateConfig
+from sar_planner.goal_planner import store_config
 from sar_planner.strategic_agent import StrategicAgent, StrategicConfig
 
 PAPER_SCENARIOS = ("900mhz-5pct", "1800mhz-15pct", "2100mhz-30pct")
@@ -130,7 +131,7 @@ def train_strategic(scenario: Scenario, world: Any, digest: str, store: QTableSt
         for goal in goals:
             result = agent.train(goal)
             tables.append(_save(store, STRATEGIC_KIND, goal_key(goal), result.q, digest,
-                                to_flat(config, StrategicConfig.PREFIX)))
+                                store_config(config, None)))
             returns.append(result.stats.returns)
             times.append(result.train_time_s)
             arrived.append(agent.fly(goal).arrived)
