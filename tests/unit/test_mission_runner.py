@@ -105,6 +105,17 @@ def test_node_environment_keeps_dds_on_loopback() -> None:
     assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and env["X"] == "1"
 
 
+def test_node_environment_overrides_come_last() -> None:
+    env = node_environment({"X": "1"}, overrides={"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"})
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET" and env["X"] == "1"
+
+
+def test_of_launches_puts_the_prefix_before_each_command(tmp_path: Path) -> None:
+    launch = NodeLaunch("sar_arbiter", "arbiter", ("-r", "__ns:=/uav2"))
+    group = NodeGroup.of_launches([launch], tmp_path, prefix=("ip", "netns", "exec", "h"))
+    assert group.commands == {"arbiter": ["ip", "netns", "exec", "h", *node_command(launch)]}
+
+
 def test_stop_interrupts_polite_nodes_with_sigint(tmp_path: Path) -> None:
     group = NodeGroup({"a": [PY, "-c", POLITE], "b": [PY, "-c", POLITE]}, tmp_path, stop_timeout_s=5.0)
     with group:

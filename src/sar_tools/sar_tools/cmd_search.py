@@ -11,10 +11,14 @@ Exit code: 0 every searchable column seen, 1 otherwise (a failed start, columns 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
+import os
 import shutil
 import sys
 import time
+from collections.abc import Iterator, Mapping
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -32,12 +36,14 @@ from sar_tools.mission import default_log_dir, new_context
 from sar_tools.mission_client import MissionError
 from sar_tools.mission_report import write_json
 from sar_tools.mission_runner import NodeStartError, StopRequested, stop_on_signals
+from sar_tools.netns import DISCOVERY_ENVIRONMENT, LAN_SUBNET, NetnsUnavailable, entered, host_lan
 from sar_tools.search_report import build_search_report, render_search_png, summary_lines
-from sar_tools.search_runner import SearchRun, SearchSpec, run_search
+from sar_tools.search_runner import GROUND_HOST, SearchRun, SearchSpec, run_search
 
 EXIT_ALL_SEEN = 0
 EXIT_NOT_ALL_SEEN = 1
 MAX_UAVS = 16
+HOSTS = ("local", "netns")
 
 
 def register(subparsers: Any) -> argparse.ArgumentParser:
@@ -84,6 +90,15 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                         help="wall-clock deadline for the search once the planner starts (default 900)")
     parser.add_argument("--ready-timeout-s", type=float, default=120.0, metavar="T",
                         help="wall-clock deadline for the UAV stacks to come up (default 120)")
+    parser.add_argument("--one-process", action="store_true",
+                        help="run each UAV's nodes as components of one process (sar_tools' uav_stack) "
+                             "instead of one process each")
+    parser.add_argument("--hosts", choices=HOSTS, default=HOSTS[0],
+                        help="where the processes run: 'local' all on this machine's loopback (default); "
+                             "'netns' rehearses a field deployment on this machine: the ground side (this "
+                             "command and the planner) and each UAV's stack in a network namespace of its "
+                             f"own, joined by veth pairs to a bridge, addresses in {LAN_SUBNET}, DDS "
+                             "discovery across them (needs root; the namespaces are removed afterwards)")
     parser.add_argument("--log-dir", metavar="DIR",
                         help="keep each node's output in DIR/<uavN|planner>/<node>.log (default: a temporary "
                              "directory, removed after a search that saw every column)")
@@ -133,22 +148,32 @@ def run(args: argparse.Namespace) -> int:
     # Checked here, before any process starts, as the planner would check it (one line, exit 2).
     config = SearchConfig(namespaces=",".join(f"/uav{n}" for n in range(1, args.uavs + 1)),
                           **{k: v for k, v in search.items() if v is not None})
-    spec = SearchSpec(scenario, args.uavs, search, args.speed_factor)
+    spec = SearchSpec(scenario, args.uavs, search, args.speed_factor, one_process=args.one_process)
     log_dir = Path(args.log_dir) if args.log_dir else default_log_dir()
     started = time.monotonic()
     run_result, error, interrupted = SearchRun(), "", False
-    context = new_context()
-    try:
-        with stop_on_signals():
-            run_result = run_search(spec, log_dir, context, args.ready_timeout_s, args.timeout_s)
-    except NodeStartError as failure:
-        raise UserError(str(failure)) from failure
-    except MissionError as failure:
-        error = str(failure)
-    except StopRequested as stop:
-        error, interrupted = f"stopped by {stop}", True
-    finally:
-        rclpy.try_shutdown(context=context)
+    with contextlib.ExitStack() as hosts:
+        if args.hosts == "netns":
+            try:
+                lan = hosts.enter_context(host_lan(spec.hosts()))
+            except NetnsUnavailable as failure:
+                raise UserError(f"--hosts netns: {failure}") from failure
+            spec = replace(spec, lan=lan)
+            # This command's own node (it watches the stacks and the planner) is on the ground host.
+            hosts.enter_context(entered(lan.namespace(GROUND_HOST)))
+            hosts.enter_context(_environment(DISCOVERY_ENVIRONMENT))
+        context = new_context()
+        try:
+            with stop_on_signals():
+                run_result = run_search(spec, log_dir, context, args.ready_timeout_s, args.timeout_s)
+        except NodeStartError as failure:
+            raise UserError(str(failure)) from failure
+        except MissionError as failure:
+            error = str(failure)
+        except StopRequested as stop:
+            error, interrupted = f"stopped by {stop}", True
+        finally:
+            rclpy.try_shutdown(context=context)
     sensor = {"fov_deg": config.fov_deg, "height_agl_m": config.height_agl_m, "overlap": config.overlap}
     report = build_search_report(
         run_result.status, scenario=scenario.name, sensor=sensor, area_xy_m=area, pattern=args.pattern,
@@ -175,6 +200,21 @@ def run(args: argparse.Namespace) -> int:
     if interrupted:
         raise KeyboardInterrupt
     return EXIT_ALL_SEEN if all_seen and not error else EXIT_NOT_ALL_SEEN
+
+
+@contextlib.contextmanager
+def _environment(overrides: Mapping[str, str]) -> Iterator[None]:
+    """``os.environ`` with ``overrides`` for the block (rclpy reads the discovery settings from it)."""
+    previous = {name: os.environ.get(name) for name in overrides}
+    os.environ.update(overrides)
+    try:
+        yield
+    finally:
+        for name, value in previous.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
 
 
 def _coverage(run_result: SearchRun, world: World) -> tuple[np.ndarray, np.ndarray]:

@@ -55,6 +55,7 @@ from sar_tools.mission_runner import (
     NodeGroup,
     NodeLaunch,
     RestartPolicy,
+    node_environment,
     ros_arguments,
     signals_deferred,
 )
@@ -105,6 +106,10 @@ class MissionSpec:
     ground_domain_id: int | None = None
     # The UAV's nodes as components of one process (sar_tools.uav_stack) instead of one each.
     one_process: bool = False
+    # The host the nodes run on (sar_tools.netns: ``ip netns exec <namespace>``; () = this one) and
+    # the environment they need there (discovery beyond loopback).
+    host_prefix: tuple[str, ...] = ()
+    host_environment: Mapping[str, str] = field(default_factory=dict)
 
     @property
     def resolved_files(self) -> dict[str, str]:
@@ -160,8 +165,9 @@ class Mission:
     def __init__(self, spec: MissionSpec, log_dir: Path, stop_timeout_s: float = 5.0) -> None:
         self.spec = spec
         restart = replace(spec.restart, fatal=spec.restart.fatal | {spec.vehicle_node})
-        self.group = NodeGroup.of_launches(spec.launches(), log_dir, stop_timeout_s=stop_timeout_s,
-                                           restart=restart)
+        self.group = NodeGroup.of_launches(spec.launches(), log_dir, prefix=spec.host_prefix,
+                                           env=node_environment(overrides=spec.host_environment),
+                                           stop_timeout_s=stop_timeout_s, restart=restart)
         self.client: MissionClient | None = None
         self.ground: GroundObserver | None = None
         self.trace = FlightTrace(Grid(spec.scenario.world.grid_config))

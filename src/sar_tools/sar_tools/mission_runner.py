@@ -170,10 +170,14 @@ def node_command(launch: NodeLaunch) -> list[str]:
     return command
 
 
-def node_environment(base: Mapping[str, str] | None = None) -> dict[str, str]:
-    """The environment of a node process: the caller's, with DDS kept to loopback."""
+def node_environment(
+    base: Mapping[str, str] | None = None, overrides: Mapping[str, str] | None = None
+) -> dict[str, str]:
+    """The environment of a node process: the caller's, with DDS kept to loopback, then ``overrides``
+    (a node in a network namespace of its own, sar_tools.netns, must discover beyond loopback)."""
     env = dict(os.environ if base is None else base)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.update(overrides or {})
     # Node logs go to files; unbuffered output keeps them complete if a node dies.
     env["PYTHONUNBUFFERED"] = "1"
     return env
@@ -240,9 +244,11 @@ class NodeGroup:
     events: list[NodeEvent] = field(default_factory=list)
 
     @classmethod
-    def of_launches(cls, launches: Sequence[NodeLaunch], log_dir: Path, **kwargs: Any) -> NodeGroup:
-        """The group of ``launches``, resolved through the ament index (NodeStartError if missing)."""
-        return cls({launch.name: node_command(launch) for launch in launches}, log_dir, **kwargs)
+    def of_launches(cls, launches: Sequence[NodeLaunch], log_dir: Path, prefix: Sequence[str] = (),
+                    **kwargs: Any) -> NodeGroup:
+        """The group of ``launches``, resolved through the ament index (NodeStartError if missing);
+        ``prefix`` goes before each command (``ip netns exec <host>``: the node runs on that host)."""
+        return cls({launch.name: [*prefix, *node_command(launch)] for launch in launches}, log_dir, **kwargs)
 
     def start(self) -> None:
         """Start every node; on failure the ones already started are stopped."""

@@ -11,6 +11,10 @@ A UAV whose simulator dies is not the end of the search: the planner notices the
 shares the UAV's columns among the others; the runner notes the death (``SearchRun.uav_exits``)
 and keeps the other stacks supervised as ``sar-uav mission`` does (an agent that dies is
 restarted). The planner's death ends the run (``NodeCrashed``).
+
+Across hosts (``SearchSpec.lan``, sar_tools.netns): each UAV's stack starts on its own host with
+``ip netns exec``, the planner on ``GROUND_HOST``, each with the environment that discovers beyond
+loopback; the caller runs this function on the ground host too (``netns.entered``).
 """
 
 from __future__ import annotations
@@ -32,17 +36,32 @@ from sar_ros.qos import LATCHED_QOS
 
 from sar_tools.mission import SIM_NODE, Mission, MissionSpec
 from sar_tools.mission_client import STATUS_QOS, DeadlineExceeded, NodeCrashed, spin_until
-from sar_tools.mission_runner import NO_RESTARTS, NodeGroup, NodeLaunch, ros_arguments, signals_deferred
+from sar_tools.mission_runner import (
+    NO_RESTARTS,
+    NodeGroup,
+    NodeLaunch,
+    node_environment,
+    ros_arguments,
+    signals_deferred,
+)
+from sar_tools.netns import DISCOVERY_ENVIRONMENT, HostLan
 
 PLANNER = ("sar_search", "search_planner")
 STATUS_TOPIC = "/search/status"
 COVERAGE_TOPIC = "/search/coverage"
 FINAL_STATES = frozenset({"done", "failed"})
+# The host of the planner and of this runner's own node in a multi-host run (sar_tools.netns).
+GROUND_HOST = "ground"
 SPIN_PERIOD_S = 0.02
 
 
 def uav_namespaces(count: int) -> list[str]:
     return [f"/uav{n}" for n in range(1, count + 1)]
+
+
+def uav_host(namespace: str) -> str:
+    """The host a UAV's stack runs on in a multi-host run: ``/uav2`` on ``uav2``."""
+    return namespace.strip("/")
 
 
 @dataclass(frozen=True)
@@ -53,6 +72,10 @@ class SearchSpec:
     uavs: int
     search: Mapping[str, Any]
     speed_factor: float | None = None
+    # Each UAV's nodes as components of one process (sar_tools.uav_stack).
+    one_process: bool = False
+    # The hosts (sar_tools.netns): /uavN's nodes on host uavN, the planner on GROUND_HOST; None: all here.
+    lan: HostLan | None = None
 
     def missions(self, log_dir: Path) -> list[Mission]:
         missions = []
@@ -61,7 +84,9 @@ class SearchSpec:
             if self.speed_factor is not None:
                 sim["sim.speed_factor"] = self.speed_factor
             takeoff = (0.0, 0.0, 0.0)   # never sent: the planner sends the goals
-            spec = MissionSpec(self.scenario, takeoff, namespace, parameters={SIM_NODE: sim})
+            prefix, environment = self._host(uav_host(namespace))
+            spec = MissionSpec(self.scenario, takeoff, namespace, parameters={SIM_NODE: sim},
+                               one_process=self.one_process, host_prefix=prefix, host_environment=environment)
             missions.append(Mission(spec, log_dir / namespace.strip("/")))
         return missions
 
@@ -69,7 +94,18 @@ class SearchSpec:
         parameters = {"use_sim_time": True, "search.namespaces": ",".join(uav_namespaces(self.uavs)),
                       **{f"search.{k}": v for k, v in self.search.items() if v not in (None, [], ())}}
         launch = NodeLaunch(*PLANNER, ros_arguments(self.scenario.path, "", parameters))
-        return NodeGroup.of_launches([launch], log_dir / "planner", restart=NO_RESTARTS)
+        prefix, environment = self._host(GROUND_HOST)
+        return NodeGroup.of_launches([launch], log_dir / "planner", prefix=prefix,
+                                     env=node_environment(overrides=environment), restart=NO_RESTARTS)
+
+    def hosts(self) -> list[str]:
+        """The hosts of a multi-host run: the ground station, then one per UAV."""
+        return [GROUND_HOST, *(uav_host(ns) for ns in uav_namespaces(self.uavs))]
+
+    def _host(self, host: str) -> tuple[tuple[str, ...], Mapping[str, str]]:
+        if self.lan is None:
+            return (), {}
+        return self.lan.exec_prefix(host), DISCOVERY_ENVIRONMENT
 
 
 class SearchClient(Node):
