@@ -157,7 +157,7 @@ def run(args: argparse.Namespace) -> int:
             try:
                 lan = hosts.enter_context(host_lan(spec.hosts()))
             except NetnsUnavailable as failure:
-                raise UserError(f"--hosts netns: {failure}") from failure
+                raise UserError(f"--hosts netns: {failure} (it needs root and iproute2)") from failure
             spec = replace(spec, lan=lan)
             # This command's own node (it watches the stacks and the planner) is on the ground host.
             hosts.enter_context(entered(lan.namespace(GROUND_HOST)))

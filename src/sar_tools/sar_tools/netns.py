@@ -129,7 +129,8 @@ def netns_unavailable_reason() -> str:
     name = namespace_name(os.getpid(), "probe")
     result = _ip("netns", "add", name)
     if result.returncode != 0:
-        return f"the kernel refuses network namespaces (ip netns add: {result.stderr.strip()}); needs root"
+        return (f"the kernel refuses network namespaces (ip netns add: {result.stderr.strip()}); needs root "
+                "(CAP_NET_ADMIN and CAP_SYS_ADMIN)")
     _ip("netns", "delete", name)
     return ""
 
