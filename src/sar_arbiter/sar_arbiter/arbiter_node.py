@@ -65,7 +65,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sar_core.errors import ConfigError
 from sar_core.goal_validation import goal_cell
 from sar_core.grid import Cell
-from sar_core.link_quality import outage_threshold_db, quality_name
+from sar_core.link_failsafe import LinkLossConfig
+from sar_core.link_quality import link_quality_map, outage_threshold_db, quality_name
 from sar_core.radio_map import RadioConfig
 from sar_core.reachability import reachable_mask
 from sar_core.strategic_config import StrategicConfig
@@ -125,6 +126,8 @@ class ArbiterNode(Node):
             ConfigSection(StrategicConfig, StrategicConfig.PREFIX, read_only=True),
             ConfigSection(ArbiterConfig, "arbiter."),
             ConfigSection(MissionConfig, "mission."),
+            # The speed limits and the failsafe timeout: the outage-run guard's flight time.
+            ConfigSection(LinkLossConfig, "sim.", read_only=True),
         ])
         self.params.add_listener(self._on_config)
         connectivity = self.params.get(StrategicConfig).connectivity
@@ -132,9 +135,14 @@ class ArbiterNode(Node):
         self.reachable = reachable_mask(self.world, connectivity)
         radio = self.params.get(RadioConfig)
         self.link_quantity = quality_name(radio)
+        radio_map = shared_radio_map(self, self.world, radio)
+        # The outage-run guard's belief: the link quantity the simulator's failsafe watches.
+        quality = link_quality_map(self.world, radio, radio_map)
+        with np.errstate(invalid="ignore"):
+            outage = ~(quality.value_db >= quality.threshold_db) & ~self.world.occupied
         self.flight = FlightArbiter(
             self.world, connectivity, self.params.get(ArbiterConfig), self.params.get(MissionConfig),
-            outage_threshold_db(radio),
+            outage_threshold_db(radio), outage, self.params.get(LinkLossConfig),
         )
         self.tracker = self.flight.tracker
         self.action_names = self.flight.action_names
@@ -159,7 +167,6 @@ class ArbiterNode(Node):
         self._status_pub = self.create_publisher(DiagnosticArray, topics.STATUS, LATCHED_QOS)
         self._markers_pub = self.create_publisher(MarkerArray, topics.MARKERS, LATCHED_QOS)
         self._goal_pub = self.create_publisher(PoseStamped, topics.GOAL_CURRENT, LATCHED_QOS)
-        radio_map = shared_radio_map(self, self.world, radio)
         now = self.get_clock().now().to_msg()
         self._markers_pub.publish(world_markers(
             now, self.world, radio_map.snr_db, radio.snr_threshold_db, arbiter.marker_max_cells

@@ -13,13 +13,15 @@ point (``sar_arbiter.arbiter_node``), on the exact cells instead of simulated po
 3. apply the node's guard (never off the grid or into a known obstacle) when ``guard`` is
    set; the paper's Algorithm 3 has no such guard, so a faithful paper flight sets it False
    and may crash;
-4. move: an off-grid move leaves the UAV where it is (``sar_core.transitions``).
+4. in safe mode with ``run_guard`` (``sar_arbiter.outage_run_guard``), the node's outage-run
+   guard on the run flown so far by the guard's belief;
+5. move: an off-grid move leaves the UAV where it is (``sar_core.transitions``).
 
 Episode End (``sar_core.rollout.FlightOutcome``)
     * ARRIVED: the UAV entered the goal cell (or started in it);
     * CRASHED: it entered an occupied cell;
     * LOOPING: the whole input of the next decision (cell; in safe mode also the previous
-      action, the detour steps used and the revisit window) repeats one seen before: the
+      action, the detour steps used, the revisit window and the outage run) repeats one seen before: the
       rule is deterministic, so the flight would cycle for ever;
     * TIMED_OUT: ``max_steps`` moves without any of the above, or the arbiter held (no
       allowed move; the node calls this "stuck"), which never arrives either.
@@ -38,6 +40,7 @@ from sar_core.rollout import FlightOutcome, FlightRecord
 from sar_core.transitions import cached_transitions
 
 from sar_arbiter.decision import ArbiterConfig, ArbiterMode, Decision, Source, decide
+from sar_arbiter.outage_run_guard import OutageRunGuard
 from sar_arbiter.steps_to_goal import moves_to_goal
 
 
@@ -99,6 +102,7 @@ def combined_rollout(
     revisit_window_steps: int = 8,
     guard: bool = True,
     cell_size_m: float = 10.0,
+    run_guard: OutageRunGuard | None = None,
 ) -> CombinedFlight:
     """Fly from ``start_cell`` to ``goal_cell`` with ``decide`` choosing every move.
 
@@ -115,6 +119,8 @@ def combined_rollout(
             re-enter on a coverage detour (``mission.revisit_window_steps``), >= 0.
         guard: never fly off the grid or into a known obstacle (the node's guard).
         cell_size_m: grid cell edge, metres.
+        run_guard: safe mode: the outage-run guard of this world (``outage_run_guard.flight_guard``),
+            or None (none).
 
     Raises ConfigError for tables, cells or arrays that do not fit the grid.
     """
@@ -148,6 +154,15 @@ def combined_rollout(
     belief = None if outage_belief is None else np.ascontiguousarray(outage_belief).ravel()
 
     s, g = grid.flat_index(start), grid.flat_index(goal)
+    plan = None
+    if safe and run_guard is not None:
+        if run_guard.shape != shape or run_guard.next_state.shape[1] != n_actions:
+            raise ConfigError("run_guard", run_guard.shape,
+                              f"a guard of the grid {shape} with {n_actions} actions")
+        plan = run_guard.plan(goal, distance)  # type: ignore[arg-type]
+        if plan.safe_from(s, 0) < 0:
+            plan = None  # no safe plan from the start: the guard stays out (as the node's)
+    run = 0
     states, sources = [s], []
     recent: deque[int] = deque(maxlen=max(1, revisit_window_steps))
     previous: int | None = None
@@ -156,7 +171,8 @@ def combined_rollout(
     outcome = FlightOutcome.ARRIVED if s == g else FlightOutcome.TIMED_OUT
     while outcome is FlightOutcome.TIMED_OUT and len(states) <= max_steps:
         window = tuple(recent) if revisit_window_steps > 0 else ()
-        key: object = (s, previous, detour, window) if safe else s
+        leading = plan is not None and plan.leading
+        key: object = (s, previous, detour, window, run, leading) if safe else s
         if key in seen:
             outcome = FlightOutcome.LOOPING
             break
@@ -165,20 +181,27 @@ def combined_rollout(
         blocked = blocked_all[s]
         c_row = None if c_table is None else c_table[s]
         if safe:
+            guarded = plan is not None and plan.safe_from(s, run) >= 0
             decision = decide(
                 s_table[s], c_row, config, blocked=blocked, previous_action=previous,
                 revisits=np.isin(targets, window) & (revisit_window_steps > 0),
                 outage_next=None if belief is None else belief[targets],
-                distance_to_go=np.where(blocked, np.inf, distance[targets]),  # type: ignore[index]
+                distance_to_go=plan.distance_to_go(s, run, blocked) if guarded  # type: ignore[union-attr]
+                else np.where(blocked, np.inf, distance[targets]),  # type: ignore[index]
                 extra_steps_used=detour,
             )
         else:
             decision = decide(s_table[s], c_row, config)
         if guard:
             decision = _guard(decision, s_table[s], blocked)
+        if plan is not None:
+            left = max(int(config.detour_budget_steps) - detour, 0)
+            decision = plan.check(s, run, decision, blocked, s_table[s], c_row, left)
         if decision.action is None:
             break  # the arbiter holds: the flight never arrives (TIMED_OUT)
         a = int(decision.action)
+        if plan is not None:
+            run = plan.guard.next_run(run, a, int(next_state[s, a]))
         detour += decision.extra_steps
         previous = a
         recent.append(s)

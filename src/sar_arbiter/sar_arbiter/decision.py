@@ -86,6 +86,7 @@ class Source(enum.Enum):
     COVERAGE = "coverage"      # the agents disagreed and the coverage action won
     FALLBACK = "fallback"      # only the strategic row was available (or usable)
     HOLD = "hold"              # no action: no strategic row, or every move blocked
+    OUTAGE_GUARD = "outage_guard"  # the outage-run guard replaced the rule's move (outage_run_guard)
 
 
 @dataclass(frozen=True)
@@ -116,6 +117,14 @@ class ArbiterConfig:
         "favourite; for goal-conditioned coverage tables, whose values already price the steps) or "
         "'cheapest' (the cheapest extra-step level first; for the goal-agnostic band table)",
         choices=DETOUR_CHOICES,
+    )
+    outage_run_guard: bool = spec(
+        True, "Safe mode: keep every continuous outage run of a flight within the link-loss failsafe "
+        "timeout (sim.link_loss_timeout_s) wherever a path can (sar_arbiter.outage_run_guard)",
+    )
+    outage_run_margin_s: float = spec(
+        0.0, "Safe mode: flight time kept in reserve below sim.link_loss_timeout_s by the outage-run guard "
+        "(e.g. for hovering at decision points)", "s", min_value=0.0, max_value=3600.0,
     )
     proposal_timeout_s: float = spec(
         0.5, "Node: wall time a pose may wait for an agent's proposal before that agent counts as "

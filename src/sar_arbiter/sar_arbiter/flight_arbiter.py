@@ -4,21 +4,28 @@ Pure (no rclpy); the arbiter node feeds it, and so do the offline tests and the 
 For each decision point it assembles the facts ``decide`` takes (blocked moves, the exact
 moves-to-goal of every next cell, revisits, the previous action, the detour budget spent),
 applies the rule, and then the guard that holds in both modes: a move never leaves the
-region or enters a known obstacle. It also keeps the ``MissionTracker`` of the flight.
+region or enters a known obstacle. In safe mode, given the arbiter's outage belief, the
+outage-run guard (``sar_arbiter.outage_run_guard``) then keeps every continuous outage run
+within the link-loss failsafe's timeout wherever a path can; the run so far counts the flown
+cells in outage, by the measured link quantity where a sample is attached to the step, else by
+the belief. It also keeps the ``MissionTracker`` of the flight.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 from sar_core.actions import action_deltas, action_names
 from sar_core.grid import Cell
+from sar_core.link_failsafe import LinkLossConfig
 from sar_core.world import World
 
 from sar_arbiter.decision import ArbiterConfig, Decision, Source, decide
 from sar_arbiter.mission_tracker import MissionConfig, MissionTracker, Outcome
+from sar_arbiter.outage_run_guard import RunPlan, flight_guard
 from sar_arbiter.steps_to_goal import moves_to_goal
 
 
@@ -39,11 +46,17 @@ def prefer_proposed(q_row: npt.ArrayLike, action: int | None) -> npt.NDArray[np.
 
 
 class FlightArbiter:
-    """Decision state of the current flight over ``world``."""
+    """Decision state of the current flight over ``world``.
+
+    ``outage`` (bool [nx, ny, nz], the arbiter's belief of the outage cells) and ``link_loss``
+    (the speed limits and the failsafe timeout) enable the outage-run guard; without
+    ``outage`` there is none.
+    """
 
     def __init__(
         self, world: World, connectivity: int, arbiter: ArbiterConfig, mission: MissionConfig,
-        snr_threshold_db: float,
+        snr_threshold_db: float, outage: npt.NDArray[np.bool_] | None = None,
+        link_loss: LinkLossConfig | None = None,
     ) -> None:
         self.world = world
         self.connectivity = connectivity
@@ -51,7 +64,11 @@ class FlightArbiter:
         self.deltas = action_deltas(connectivity)
         self.action_names = action_names(connectivity)
         self.tracker = MissionTracker(world, mission, snr_threshold_db)
+        self.outage = outage
+        self.link_loss = LinkLossConfig() if link_loss is None else link_loss
         self._moves_to_goal: npt.NDArray[np.float64] | None = None
+        self._run_plan: RunPlan | None = None
+        self._run_plan_checked = False
         self.previous_action: int | None = None
         self.extra_steps_used = 0
 
@@ -59,8 +76,37 @@ class FlightArbiter:
         """A new flight to a validated goal cell."""
         self.tracker.start(goal_cell)
         self._moves_to_goal = moves_to_goal(self.world.occupied, goal_cell, self.connectivity)
+        guard = flight_guard(self.world.occupied, self.outage, self.connectivity, self.arbiter,
+                             self.link_loss, self.world.grid.cell_size_m)
+        self._run_plan = None if guard is None else guard.plan(goal_cell, self._moves_to_goal)
+        self._run_plan_checked = False
         self.previous_action = None
         self.extra_steps_used = 0
+
+    def run_units(self, cell: Cell) -> int:
+        """The outage run flown into ``cell`` (the current one), in the guard's units; 0 without a guard.
+
+        Walks back over the recorded steps: a step's cell is in outage by its measured link
+        quantity when a sample is attached, else by the belief; the first cell of the flight
+        is not counted (as the references and the bench do not count the take-off cell).
+        """
+        plan = self._run_plan
+        if plan is None:
+            return 0
+        guard = plan.guard
+        steps = self.tracker.steps
+        cells = [s.cell for s in steps] + [cell]
+        measured = [s.snr_db for s in steps] + [math.nan]
+        run = 0
+        for i in range(len(cells) - 1, 0, -1):
+            state = guard.flat(cells[i])
+            snr = measured[i]
+            in_outage = bool(guard.outage[state]) if math.isnan(snr) else snr < self.tracker.snr_threshold_db
+            action = steps[i - 1].action
+            if not in_outage or action is None:
+                break
+            run += int(guard.units[action])
+        return run
 
     def blocked(self, cell: Cell) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.bool_]]:
         """Next cells [A, 3] of every action from ``cell``, and True where one is off-grid or solid."""
@@ -96,14 +142,29 @@ class FlightArbiter:
         strategic_q = prefer_proposed(strategic_q, strategic_action)
         if coverage_q is not None:
             coverage_q = prefer_proposed(coverage_q, coverage_action)
+        plan = self._run_plan
+        state = run = 0
+        if plan is not None:
+            state, run = plan.guard.flat(cell), self.run_units(cell)
+            if not self._run_plan_checked:
+                # No safe plan from where the flight starts: the failsafe cannot be avoided, so
+                # the guard stays out of this flight.
+                self._run_plan_checked = True
+                if plan.safe_from(state, run) < 0:
+                    self._run_plan = plan = None
+        guarded = plan is not None and plan.safe_from(state, run) >= 0
         decision = decide(
             strategic_q, coverage_q, self.arbiter,
             blocked=blocked, previous_action=self.previous_action,
             revisits=self.tracker.revisits(next_cells),
-            distance_to_go=self.distance_to_go(next_cells, blocked),
+            distance_to_go=plan.distance_to_go(state, run, blocked) if guarded  # type: ignore[union-attr]
+            else self.distance_to_go(next_cells, blocked),
             extra_steps_used=self.extra_steps_used,
         )
         decision = self._guard(decision, np.asarray(strategic_q, dtype=np.float64), blocked)
+        if plan is not None:
+            left = max(self.arbiter.detour_budget_steps - self.extra_steps_used, 0)
+            decision = plan.check(state, run, decision, blocked, strategic_q, coverage_q, left)
         if decision.action is None:
             return Move(decision, None)
         return Move(decision, tuple(int(v) for v in next_cells[decision.action]))  # type: ignore[arg-type]

@@ -15,6 +15,9 @@ quantity below its outage threshold (``sar_core.link_quality``), sample after sa
 
 ``outage_runs_s`` scores a planned cell path the same way, one sample per entered cell of one
 move's flight time, so that ``bench paper`` counts what the simulator would fly.
+
+``LinkLossConfig`` declares the timeout once, with the vehicle's speed limits (``sim.*``): the
+simulator triggers on it and the arbiter's outage-run guard plans against it.
 """
 
 from __future__ import annotations
@@ -28,10 +31,35 @@ import numpy as np
 import numpy.typing as npt
 
 from sar_core.errors import ConfigError
+from sar_core.motion import PREFIX, MotionConfig
+from sar_core.params import check_fields, spec
 
 # Runs are compared with the timeout at this tolerance, so that n x dt summed in floating point
 # counts as the same duration as the product.
 _TOLERANCE_S = 1e-9
+
+
+@dataclass(frozen=True)
+class LinkLossConfig(MotionConfig):
+    """The speed limits and the link-loss failsafe timeout, ROS parameters ``sim.<name>``.
+
+    One definition for the simulator (``SimConfig`` extends it), which triggers the failsafe,
+    and the arbiter, which keeps every outage run of a flight shorter than the timeout.
+    """
+
+    link_loss_timeout_s: float = spec(
+        5.0, "Link-loss failsafe: the link below its outage threshold longer than this (flight time) "
+        "triggers sim.link_loss_action (ArduPilot FS_GCS_TIMEOUT default)", "s",
+        min_value=0.0, min_exclusive=True, max_value=3600.0,
+    )
+
+    def __post_init__(self) -> None:
+        check_fields(self, PREFIX)
+
+    @property
+    def motion(self) -> MotionConfig:
+        """The speed limits alone, as the agents read them for their move costs."""
+        return MotionConfig(self.max_speed_mps, self.max_climb_mps, self.max_descent_mps)
 
 
 class FailsafeAction(enum.Enum):

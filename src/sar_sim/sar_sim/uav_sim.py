@@ -33,8 +33,8 @@ from enum import Enum
 import numpy as np
 import numpy.typing as npt
 from sar_core.grid import Cell, Grid
-from sar_core.link_failsafe import FAILSAFE_ACTIONS
-from sar_core.motion import MotionConfig, segment_speed_mps
+from sar_core.link_failsafe import FAILSAFE_ACTIONS, LinkLossConfig
+from sar_core.motion import segment_speed_mps
 from sar_core.params import check_fields, spec
 from sar_core.world import World
 
@@ -43,9 +43,10 @@ NS_PER_S = 1_000_000_000
 
 
 @dataclass(frozen=True)
-class SimConfig(MotionConfig):
+class SimConfig(LinkLossConfig):
     """Parameters ``sim.<name>`` of the simulator node; the speed limits (max_speed_mps,
-    max_climb_mps, max_descent_mps) are MotionConfig's, declared once there for the sim and the agents."""
+    max_climb_mps, max_descent_mps) are MotionConfig's, declared once there for the sim and the agents,
+    and link_loss_timeout_s is LinkLossConfig's, declared once for the sim and the arbiter."""
 
     publish_clock: bool = spec(True, "Publish sim time on /clock (other nodes run with use_sim_time)")
     speed_factor: float = spec(
@@ -77,11 +78,6 @@ class SimConfig(MotionConfig):
         0.0, "Channel change: SNR drop inside the interference zone (RSRP unchanged)", "dB",
         min_value=0.0, max_value=200.0,
     )
-    link_loss_timeout_s: float = spec(
-        5.0, "Link-loss failsafe: the link below its outage threshold longer than this (flight time) "
-        "triggers sim.link_loss_action (ArduPilot FS_GCS_TIMEOUT default)", "s",
-        min_value=0.0, min_exclusive=True, max_value=3600.0,
-    )
     link_loss_action: str = spec(
         "rtl", "Link-loss failsafe action: rtl (back to take-off along the flown track), hold (hover "
         "in place) or none (count the event, keep flying)", choices=FAILSAFE_ACTIONS,
@@ -89,11 +85,6 @@ class SimConfig(MotionConfig):
 
     def __post_init__(self) -> None:
         check_fields(self, PREFIX)
-
-    @property
-    def motion(self) -> MotionConfig:
-        """The speed limits, as the agents read them for their move costs."""
-        return MotionConfig(self.max_speed_mps, self.max_climb_mps, self.max_descent_mps)
 
     @property
     def step_ns(self) -> int:

@@ -18,7 +18,8 @@ For one scenario and one seed k (``run_seed``):
      (``arbiter.mode: paper``) without the arbiter node's obstacle guard, so it can crash;
    * ``default``: the project's defaults: the scenario's sections of the tuned agents (the
      coverage agent trained on the true map, which is the model the nodes predict with), the
-     safe arbiter and the node's guard, with the node's step cap and revisit window
+     safe arbiter with the node's obstacle guard and outage-run guard (its belief the same
+     map, its timeout ``sim.link_loss_timeout_s``), with the node's step cap and revisit window
      (``mission.*``);
    * ``astar``: the shortest path (``reference_paths.shortest_path``);
    * ``min_outage``: the fewest outage cells, then the shortest (``min_outage_path``);
@@ -57,6 +58,7 @@ import numpy.typing as npt
 from sar_arbiter.combined_rollout import combined_rollout
 from sar_arbiter.decision import ArbiterConfig
 from sar_arbiter.mission_tracker import MissionConfig
+from sar_arbiter.outage_run_guard import OutageRunGuard, flight_guard
 from sar_core.errors import ConfigError
 from sar_core.grid import Cell
 from sar_core.handover import run_handover
@@ -178,6 +180,7 @@ class MethodSetup:
     coverage: CoverageAgent
     arbiter: ArbiterConfig
     guard: bool
+    run_guard: OutageRunGuard | None = None
 
 
 def seed_world(scenario: Scenario, seed: int) -> tuple[World, RadioConfig]:
@@ -202,6 +205,11 @@ def _setup(method: str, scenario: Scenario, world: World, belief: tuple[npt.NDAr
         arbiter = dataclasses.replace(arbiter, mode="paper")
     estimate = scenario.section(RadioEstimateConfig, ESTIMATE_PREFIX)
     motion = motion_from_flat(scenario.flat)
+    with np.errstate(invalid="ignore"):
+        outage = ~(belief[0] >= belief[1]) & ~world.occupied
+    # The arbiter node's outage-run guard (None in paper mode): its belief is the coverage agent's.
+    run_guard = flight_guard(world.occupied, outage, strategic.connectivity, arbiter,
+                             scenario.section(SimConfig, SIM_PREFIX), world.grid.cell_size_m)
     t0 = time.perf_counter()
     coverage_agent = CoverageAgent(
         world.occupied, world.takeoff_cell, belief[0], belief[1], coverage, estimate, world.grid.cell_size_m,
@@ -209,7 +217,8 @@ def _setup(method: str, scenario: Scenario, world: World, belief: tuple[npt.NDAr
     )
     coverage_agent.train()
     setup = MethodSetup(
-        StrategicAgent.from_world(world, strategic, motion), coverage_agent, arbiter, guard=not paper
+        StrategicAgent.from_world(world, strategic, motion), coverage_agent, arbiter, guard=not paper,
+        run_guard=run_guard,
     )
     return setup, time.perf_counter() - t0
 
@@ -292,7 +301,7 @@ def run_seed(scenario_name: str, seed: int, settings: BenchSettings) -> SeedRun:
             flight = combined_rollout(
                 q, setup.coverage.q_table, world.occupied, world.takeoff_cell, goal, setup.arbiter,
                 mission.max_steps, snr_db=quality.value_db, revisit_window_steps=mission.revisit_window_steps,
-                guard=setup.guard, cell_size_m=cell_size_m,
+                guard=setup.guard, cell_size_m=cell_size_m, run_guard=setup.run_guard,
             )
             timings["flights"] += time.perf_counter() - t
             add(method, goal, flight.record, astar, flight.coverage_moves)

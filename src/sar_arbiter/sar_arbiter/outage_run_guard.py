@@ -1,0 +1,321 @@
+"""The outage-run guard: the safe arbiter never flies an outage run longer than the failsafe allows.
+
+Why
+    An autopilot triggers its link-loss failsafe on the longest *continuous* outage, not on the
+    number of outage cells (``sar_core.link_failsafe``). Both agents' tables are Markov in the
+    cell alone: the goal table prices each outage cell the same, so its plan may cross a
+    9-cell hole (a 6 s run at 15 m/s) that a 2-move side step into a covered cell would cut in
+    two. A table over (cell, run so far) would make that visible to Q-learning, but at 8 times
+    the states and training time per goal; instead the arbiter, which knows the run it has
+    flown, keeps the flight on the safe side with an exact distance field. Every Q-value
+    stays a product of Eq. 1: this rule only masks and replaces moves, as the obstacle guard.
+
+State and distances
+    The state is (cell, r), r = the outage run so far in *units* of one level move's flight
+    time (``world.cell_size_m / sim.max_speed_mps``). Entering an outage cell adds the move's
+    duration rounded up to whole units (``sar_core.motion``; 1 for every move with the paper's
+    uniform 15 m/s, 3 for a climb at 6 m/s), a covered cell resets r to 0. The limit L is the
+    longest run whose flight time stays within ``sim.link_loss_timeout_s`` minus
+    ``arbiter.outage_run_margin_s`` (7 units = 4.67 s at the defaults). ``D[cell, r]`` is the
+    fewest moves from (cell, r) to the goal on which no run exceeds L (one backward BFS over
+    the (cell, r) states, as ``sar_core.longest_outage_path`` searches forwards), ``d[cell]``
+    the fewest moves without that constraint (``steps_to_goal``) and
+    ``P = D - d >= 0`` the moves the run limit costs from that state.
+
+The rule (``RunPlan.check``), after ``decide`` and the obstacle guard
+    A move is kept if it does not make the run limit costlier: ``P(next) <= P(now)``, that is
+    it costs no more moves under the run limit than without it. Otherwise it is replaced by the
+    first move of a shortest safe plan (``D(next) = D(now) - 1``; among several, the coverage
+    favourite, then the strategic one). Such a move never raises P, so
+
+    * **safety**: from a state with a safe plan (D finite) every flown state has one, and no
+      run exceeds L. If the take-off state has one, the flight has no failsafe (with the belief
+      right): wherever ``min_longest_outage`` has no failsafe, neither has the arbiter;
+    * **no new cycles**: a replacement that makes no progress in plain moves lowers P by at
+      least 1, and P >= 0 is an integer; while P stays the same every move costs as much as in
+      the plain distance, so the flight cycles only where it did without the guard (detours
+      are bounded by the detour budget);
+    * **cost**: where the plain shortest paths have no long run, P = 0 along them and the guard
+      never acts (the flights are those of the unguarded rule).
+
+    When no safe plan exists from the flight's start, the guard stays out of the flight (the
+    failsafe cannot be avoided: the rule is left as it was). When the run measured in flight
+    is longer than the belief said and the state has no safe plan any more, the guard takes
+    the move that leaves outage soonest (fewest moves to a covered cell or the goal), until a
+    state with a safe plan is reached again.
+
+Pure numpy + a numba kernel; no rclpy.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+import numpy.typing as npt
+from sar_core.actions import action_deltas, check_connectivity
+from sar_core.errors import ConfigError
+from sar_core.grid import Cell
+from sar_core.link_failsafe import LinkLossConfig
+from sar_core.motion import MotionConfig, move_costs
+from sar_core.transitions import cached_transitions
+
+from sar_arbiter.decision import ArbiterConfig, ArbiterMode, Decision, Source
+
+UNREACHED = -1
+# Durations are compared at this tolerance, so that 7.5 units of a 5 s timeout are 7 whole units
+# and a 1.0000000001 cost still rounds to one unit.
+_TOLERANCE = 1e-9
+
+
+def run_limit_units(timeout_s: float, margin_s: float, unit_s: float) -> int:
+    """The longest outage run, in whole units of ``unit_s``, that lasts at most ``timeout_s - margin_s``."""
+    for name, value in (("sim.link_loss_timeout_s", timeout_s), ("arbiter.outage_run_margin_s", margin_s),
+                        ("unit_s", unit_s)):
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
+            raise ConfigError(name, value, "a finite number of seconds >= 0")
+    if unit_s <= 0.0:
+        raise ConfigError("unit_s", unit_s, "a duration > 0 s")
+    return max(int(math.floor((timeout_s - margin_s) / unit_s + _TOLERANCE)), 0)
+
+
+def move_units(connectivity: int, motion: MotionConfig | None) -> npt.NDArray[np.int64]:
+    """Flight time of every action [A] in whole level-move units, rounded up (never underestimated)."""
+    costs = move_costs(connectivity, motion)
+    return np.maximum(np.ceil(costs - _TOLERANCE), 1).astype(np.int64)
+
+
+def flight_guard(
+    occupied: npt.NDArray[np.bool_], outage: npt.NDArray[np.bool_] | None, connectivity: int,
+    config: ArbiterConfig, link_loss: LinkLossConfig, cell_size_m: float,
+) -> OutageRunGuard | None:
+    """The guard that ``config`` asks for (safe mode, ``arbiter.outage_run_guard``), or None.
+
+    One unit is a level move's flight time, ``cell_size_m / sim.max_speed_mps``; None also
+    without an outage belief (``outage`` None).
+    """
+    if outage is None or not config.outage_run_guard or config.arbiter_mode is not ArbiterMode.SAFE:
+        return None
+    unit_s = cell_size_m / link_loss.max_speed_mps
+    limit = run_limit_units(link_loss.link_loss_timeout_s, config.outage_run_margin_s, unit_s)
+    return OutageRunGuard(occupied, outage, connectivity, move_units(connectivity, link_loss.motion), limit)
+
+
+@numba.njit(cache=True)
+def _safe_moves(next_state, off_grid, blocked, outage, units, opposite, goal, limit):
+    """D[s * (limit + 1) + r]: fewest moves from (s, r) to ``goal`` with every run <= limit (-1: none).
+
+    Backward BFS: every move is one move, so the first visit of a state is its distance. The
+    predecessors of (n, r2) are the states (s, r) with a move s -> n: with n in outage
+    r = r2 - units of that move, with n covered r2 = 0 and any r.
+    """
+    n_states, n_actions = next_state.shape
+    width = limit + 1
+    moves = np.full(n_states * width, -1, dtype=np.int32)
+    queue = np.empty(n_states * width, dtype=np.int64)
+    head, tail = 0, 0
+    for r in range(width):
+        if r == 0 or outage[goal]:
+            moves[goal * width + r] = 0
+            queue[tail] = goal * width + r
+            tail += 1
+    while head < tail:
+        state = queue[head]
+        head += 1
+        n = state // width
+        r2 = state - n * width
+        if not outage[n] and r2 != 0:
+            continue
+        for b in range(n_actions):
+            if off_grid[n, b]:
+                continue
+            s = next_state[n, b]
+            if blocked[s] or s == goal:
+                continue
+            u = units[opposite[b]]   # the move s -> n is the opposite of n -> s
+            if outage[n]:
+                r = r2 - u
+                if r < 0:
+                    continue
+                first, last = r, r
+            else:
+                first, last = 0, limit
+            for r in range(first, last + 1):
+                if moves[s * width + r] < 0:
+                    moves[s * width + r] = moves[state] + 1
+                    queue[tail] = s * width + r
+                    tail += 1
+    return moves
+
+
+@numba.njit(cache=True)
+def _escape_moves(next_state, off_grid, blocked, outage, goal):
+    """Fewest moves from each cell to a covered cell or the goal (0 there; -1: none)."""
+    n_states, n_actions = next_state.shape
+    moves = np.full(n_states, -1, dtype=np.int32)
+    queue = np.empty(n_states, dtype=np.int64)
+    tail = 0
+    for s in range(n_states):
+        if not blocked[s] and (not outage[s] or s == goal):
+            moves[s] = 0
+            queue[tail] = s
+            tail += 1
+    head = 0
+    while head < tail:
+        n = queue[head]
+        head += 1
+        for b in range(n_actions):
+            if off_grid[n, b]:
+                continue
+            s = next_state[n, b]
+            if not blocked[s] and moves[s] < 0:
+                moves[s] = moves[n] + 1
+                queue[tail] = s
+                tail += 1
+    return moves
+
+
+class OutageRunGuard:
+    """The guard of one world and outage belief; ``plan(goal)`` gives the rule for one flight.
+
+    Args:
+        occupied: bool [nx, ny, nz], True = solid.
+        outage: bool [nx, ny, nz], True where the arbiter believes the link is in outage.
+        connectivity: 6 or 26, the agents' action set.
+        units: int [A], flight time of every action in units (``move_units``).
+        limit_units: the longest allowed run (``run_limit_units``), >= 0.
+    """
+
+    def __init__(
+        self, occupied: npt.NDArray[np.bool_], outage: npt.NDArray[np.bool_], connectivity: int,
+        units: npt.ArrayLike, limit_units: int,
+    ) -> None:
+        if not (isinstance(occupied, np.ndarray) and occupied.dtype == np.bool_ and occupied.ndim == 3):
+            raise ConfigError("occupied", getattr(occupied, "shape", type(occupied)),
+                              "a bool array [nx, ny, nz]")
+        if not (isinstance(outage, np.ndarray) and outage.dtype == np.bool_
+                and outage.shape == occupied.shape):
+            raise ConfigError("outage", getattr(outage, "shape", type(outage)),
+                              f"a bool array of shape {list(occupied.shape)}")
+        check_connectivity(connectivity)
+        self.units = np.asarray(units, dtype=np.int64)
+        if self.units.shape != (connectivity,) or np.any(self.units < 1):
+            raise ConfigError("units", self.units.tolist(), f"{connectivity} whole numbers >= 1")
+        if isinstance(limit_units, bool) or not isinstance(limit_units, (int, np.integer)) or limit_units < 0:
+            raise ConfigError("limit_units", limit_units, "a whole number >= 0")
+        self.shape = tuple(int(n) for n in occupied.shape)
+        self.limit = int(limit_units)
+        self.next_state, self.off_grid = cached_transitions(self.shape, connectivity)  # type: ignore[arg-type]
+        self.blocked = np.ascontiguousarray(occupied).ravel()
+        self.outage = np.ascontiguousarray(outage).ravel() & ~self.blocked
+        deltas = action_deltas(connectivity)
+        self.opposite = np.array([int(np.flatnonzero(np.all(deltas == -d, axis=1))[0]) for d in deltas])
+
+    def flat(self, cell: Cell) -> int:
+        i, j, k = (int(v) for v in cell)
+        return (i * self.shape[1] + j) * self.shape[2] + k
+
+    def next_run(self, run_units: int, action: int, next_state: int) -> int:
+        """The run after ``action`` into flat state ``next_state``: longer in outage, 0 when covered."""
+        return run_units + int(self.units[action]) if self.outage[next_state] else 0
+
+    def plan(self, goal_cell: Cell, plain_moves: npt.NDArray[np.float64]) -> RunPlan:
+        """The rule for a flight to ``goal_cell``; ``plain_moves`` = ``steps_to_goal.moves_to_goal`` of it."""
+        goal = self.flat(goal_cell)
+        safe = _safe_moves(self.next_state, self.off_grid, self.blocked, self.outage, self.units,
+                           self.opposite, goal, self.limit)
+        escape = _escape_moves(self.next_state, self.off_grid, self.blocked, self.outage, goal)
+        plain = np.asarray(plain_moves, dtype=np.float64)
+        return RunPlan(self, safe.reshape(-1, self.limit + 1), escape, plain)
+
+
+@dataclass
+class RunPlan:
+    """The guard's distance fields for one goal, and whether it leads the flight (see the module)."""
+
+    guard: OutageRunGuard
+    safe_moves: npt.NDArray[np.int32]     # D [S, L + 1], -1 = no safe plan
+    escape_moves: npt.NDArray[np.int32]   # [S] moves to a covered cell or the goal
+    plain_moves: npt.NDArray[np.float64]  # d [S], inf = cut off
+    leading: bool = False                 # the agents' plan ran into the limit: only safe-plan moves
+
+    def safe_from(self, state: int, run_units: int) -> int:
+        """D of (state, run): fewest moves to the goal with every run within the limit (-1: none)."""
+        if run_units > self.guard.limit:
+            return UNREACHED
+        return int(self.safe_moves[state, run_units])
+
+    def distance_to_go(
+        self, state: int, run_units: int, blocked: npt.NDArray[np.bool_]
+    ) -> npt.NDArray[np.float64]:
+        """float [A]: D after each action (inf where blocked or without a safe plan): ``decide``'s
+        ``distance_to_go`` under the run limit, so a coverage detour is charged what it costs there."""
+        g = self.guard
+        targets = g.next_state[state]
+        out = np.full(targets.size, np.inf)
+        for a in np.flatnonzero(~np.asarray(blocked, dtype=bool)):
+            d = self.safe_from(int(targets[a]), g.next_run(run_units, int(a), int(targets[a])))
+            if d >= 0:
+                out[a] = d
+        return out
+
+    def check(
+        self, state: int, run_units: int, decision: Decision, blocked: npt.NDArray[np.bool_],
+        strategic_q: npt.ArrayLike, coverage_q: npt.ArrayLike | None, extra_steps_left: int,
+    ) -> Decision:
+        """``decision`` if the rule of the module docstring keeps it (a coverage-led move charged
+        its cost under the run limit), else the guard's move."""
+        if decision.action is None:
+            return decision
+        g = self.guard
+        targets = g.next_state[state]
+        allowed = ~np.asarray(blocked, dtype=bool)
+        here = self.safe_from(state, run_units)
+        if here < 0:
+            if run_units == 0 or not g.outage[state]:
+                return decision   # no safe plan from a covered cell: nothing to keep
+            escape = np.where(allowed, self.escape_moves[targets], -1).astype(np.float64)
+            escape[escape < 0] = np.inf
+            if not np.isfinite(escape).any() or escape[decision.action] == escape.min():
+                return decision
+            best = np.flatnonzero(escape == escape.min())
+            action = self._preferred(best, strategic_q, coverage_q)
+            why = f"outage-run guard: {run_units} units in outage and no safe plan: leaving outage soonest"
+            return Decision(action, Source.OUTAGE_GUARD, why)
+        a = int(decision.action)
+        distance = self.distance_to_go(state, run_units, blocked)
+        cost = distance[a] - (here - 1)           # inf: no safe plan after this move
+        plain_here = self.plain_moves[state]
+        if self.leading:
+            keep = bool(cost == 0)
+        elif decision.source is Source.COVERAGE:
+            keep = bool(np.isfinite(cost))        # decide charged it already (with these distances)
+        elif decision.source is Source.AGREE:
+            keep = bool(cost <= extra_steps_left)
+            if keep and cost > 0:
+                decision = Decision(a, decision.source, decision.reason + f", {int(cost)} extra steps",
+                                    int(cost))
+        else:
+            # The strategic agent's own move, not the coverage agent's plan: it may not make the
+            # run limit costlier (P = D - d may not grow).
+            plain_next = self.plain_moves[targets[a]]
+            keep = bool(np.isfinite(cost) and distance[a] - plain_next <= here - plain_here)
+        if keep:
+            return decision
+        # The agents' plan runs into the limit: from now on only moves of a shortest safe plan.
+        self.leading = True
+        action = self._preferred(np.flatnonzero(distance == here - 1), strategic_q, coverage_q)
+        what = "makes the failsafe unavoidable" if not np.isfinite(cost) else f"costs {int(cost)} extra steps"
+        why = (f"outage-run guard: the {decision.source.value} move {what} (run {run_units} of "
+               f"{g.limit} units); first move of the shortest safe plan, {here} moves")
+        return Decision(action, Source.OUTAGE_GUARD, why)
+
+    @staticmethod
+    def _preferred(actions: npt.NDArray[np.int64], strategic_q: npt.ArrayLike,
+                   coverage_q: npt.ArrayLike | None) -> int:
+        """Among ``actions``: the coverage favourite, then the strategic one, then the lowest index."""
+        s_row = np.asarray(strategic_q, dtype=np.float64)
+        c_row = np.zeros_like(s_row) if coverage_q is None else np.asarray(coverage_q, dtype=np.float64)
+        return max((int(b) for b in actions), key=lambda b: (c_row[b], s_row[b], -b))

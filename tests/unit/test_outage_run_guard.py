@@ -1,0 +1,217 @@
+"""The outage-run guard (``sar_arbiter.outage_run_guard``): no run longer than the failsafe allows.
+
+The world: a 12 x 3 x 1 strip of 10 m cells, take-off (0, 1, 0), goal (11, 1, 0). Every cell of
+x = 1 .. 9 is in outage except (5, 0, 0). The shortest path (11 moves, along y = 1) enters a run
+of 9 outage cells: 6 s at 15 m/s, over the 5 s timeout (7 cells = 4.67 s is the longest run
+that stays within it). Through the covered (5, 0, 0) a 13-move path has runs of 5 and 4 cells.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+import pytest
+from sar_arbiter.combined_rollout import combined_rollout
+from sar_arbiter.decision import ArbiterConfig, Source
+from sar_arbiter.flight_arbiter import FlightArbiter
+from sar_arbiter.mission_tracker import MissionConfig, Outcome
+from sar_arbiter.outage_run_guard import (
+    OutageRunGuard,
+    flight_guard,
+    move_units,
+    run_limit_units,
+)
+from sar_arbiter.steps_to_goal import moves_to_goal
+from sar_core.errors import ConfigError
+from sar_core.grid import Grid
+from sar_core.link_failsafe import LinkLossConfig, outage_runs_s
+from sar_core.longest_outage_path import longest_run_cells
+from sar_core.motion import MotionConfig
+from sar_core.transitions import cached_transitions
+from sar_core.world import World, WorldConfig
+
+SHAPE = (12, 3, 1)
+START, GOAL = (0, 1, 0), (11, 1, 0)
+STEP_S = 10.0 / 15.0          # one move at the paper's 15 m/s
+THRESHOLD_DB = 10.0
+SAFE = ArbiterConfig()        # the defaults: safe mode, the guard on
+
+
+def strip_outage() -> np.ndarray:
+    outage = np.zeros(SHAPE, dtype=bool)
+    outage[1:10, :, :] = True
+    outage[5, 0, 0] = False
+    return outage
+
+
+def strip_world() -> World:
+    config = WorldConfig(size_x_m=120.0, size_y_m=30.0, max_altitude_m=10.0, cell_size_m=10.0,
+                         takeoff_xy_m=[5.0, 15.0], bs_xy_m=[115.0, 25.0], obstacle_density=0.0,
+                         terrain_relief_m=0.0)
+    return World(config=config, grid=Grid(config.grid_config), ground_height_m=np.zeros(SHAPE[:2]),
+                 occupied=np.zeros(SHAPE, dtype=bool), takeoff_cell=START,
+                 bs_position_m=np.array([115.0, 25.0, 60.0]))
+
+
+def shortest_path_table(occupied: np.ndarray, goal: tuple[int, int, int]) -> np.ndarray:
+    """Q [S, 6] = -(1 + moves to the goal after the move): a perfect strategic (shortest-path) table."""
+    next_state, off_grid = cached_transitions(occupied.shape, 6)
+    d = moves_to_goal(occupied, goal)
+    q = np.where(off_grid, -1000.0, -(1.0 + d[next_state]))
+    return np.asarray(q, dtype=np.float32)
+
+
+def paper_guard(outage: np.ndarray, limit: int = 7) -> OutageRunGuard:
+    return OutageRunGuard(np.zeros(SHAPE, dtype=bool), outage, 6, np.ones(6, dtype=np.int64), limit)
+
+
+def fly(run_guard: OutageRunGuard | None, coverage: bool, config: ArbiterConfig = SAFE):
+    occupied = np.zeros(SHAPE, dtype=bool)
+    q = shortest_path_table(occupied, GOAL)
+    flight = combined_rollout(q, q if coverage else None, occupied, START, GOAL, config, 100,
+                              run_guard=run_guard)
+    assert flight.record.outcome.value == "arrived"
+    return flight
+
+
+# --- the limit and the units ---------------------------------------------------------------
+
+def test_the_limit_is_the_longest_run_of_whole_moves_within_the_timeout() -> None:
+    assert run_limit_units(5.0, 0.0, STEP_S) == 7          # 7.5 moves: 7 whole ones
+    assert run_limit_units(5.0, 0.5, STEP_S) == 6          # 4.5 s: 6.75 moves
+    assert run_limit_units(4.0, 0.0, 0.5) == 8             # exactly 8 moves is within (not longer)
+    assert run_limit_units(0.3, 0.0, STEP_S) == 0
+    with pytest.raises(ConfigError, match="arbiter.outage_run_margin_s"):
+        run_limit_units(5.0, -1.0, STEP_S)
+    with pytest.raises(ConfigError, match="sim.link_loss_timeout_s"):
+        run_limit_units(float("nan"), 0.0, STEP_S)
+
+
+def test_slow_climbs_and_descents_count_their_flight_time_rounded_up() -> None:
+    assert move_units(6, None).tolist() == [1, 1, 1, 1, 1, 1]
+    # Matrice 30T: a 10 m climb at 6 m/s lasts 2.5 level moves, a descent at 5 m/s 3.
+    assert move_units(6, MotionConfig()).tolist() == [1, 1, 1, 1, 3, 3]
+
+
+def test_bad_guard_inputs_are_refused_naming_the_field() -> None:
+    with pytest.raises(ConfigError, match="outage"):
+        OutageRunGuard(np.zeros(SHAPE, dtype=bool), np.zeros((2, 2, 2), dtype=bool), 6, np.ones(6), 7)
+    with pytest.raises(ConfigError, match="units"):
+        OutageRunGuard(np.zeros(SHAPE, dtype=bool), strip_outage(), 6, np.zeros(6), 7)
+    with pytest.raises(ConfigError, match="limit_units"):
+        OutageRunGuard(np.zeros(SHAPE, dtype=bool), strip_outage(), 6, np.ones(6), -1)
+
+
+def test_no_guard_in_paper_mode_or_when_switched_off() -> None:
+    occupied, outage = np.zeros(SHAPE, dtype=bool), strip_outage()
+    link = LinkLossConfig.uniform()
+    assert flight_guard(occupied, outage, 6, ArbiterConfig(mode="paper"), link, 10.0) is None
+    assert flight_guard(occupied, outage, 6, ArbiterConfig(outage_run_guard=False), link, 10.0) is None
+    assert flight_guard(occupied, None, 6, SAFE, link, 10.0) is None
+    assert flight_guard(occupied, outage, 6, SAFE, LinkLossConfig(), 10.0).limit == 7
+
+
+# --- the distance field ----------------------------------------------------------------------
+
+def brute_force_safe_moves(occupied: np.ndarray, outage: np.ndarray, start, goal, limit: int) -> int:
+    """Forward BFS over (cell, run) in plain Python: fewest moves with every run <= limit (-1: none)."""
+    deltas = [(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)]
+    seen = {(tuple(start), 0)}
+    queue = deque([(tuple(start), 0, 0)])
+    while queue:
+        cell, run, moves = queue.popleft()
+        if cell == tuple(goal):
+            return moves
+        for d in deltas:
+            nxt = tuple(c + e for c, e in zip(cell, d, strict=True))
+            if not all(0 <= c < n for c, n in zip(nxt, occupied.shape, strict=True)) or occupied[nxt]:
+                continue
+            r = run + 1 if outage[nxt] else 0
+            if r <= limit and (nxt, r) not in seen:
+                seen.add((nxt, r))
+                queue.append((nxt, r, moves + 1))
+    return -1
+
+
+def test_safe_moves_match_a_brute_force_search_on_random_grids() -> None:
+    rng = np.random.default_rng(13)
+    for _ in range(30):
+        shape = tuple(int(n) for n in rng.integers(2, 6, size=3))
+        occupied = rng.random(shape) < 0.2
+        outage = (rng.random(shape) < 0.6) & ~occupied
+        free = np.argwhere(~occupied)
+        if len(free) < 2:
+            continue
+        start, goal = (tuple(int(v) for v in free[i]) for i in rng.choice(len(free), 2, replace=False))
+        limit = int(rng.integers(0, 4))
+        guard = OutageRunGuard(occupied, outage, 6, np.ones(6, dtype=np.int64), limit)
+        plan = guard.plan(goal, moves_to_goal(occupied, goal))
+        expected = brute_force_safe_moves(occupied, outage, start, goal, limit)
+        assert plan.safe_from(guard.flat(start), 0) == expected
+
+
+# --- flights ----------------------------------------------------------------------------------
+
+@pytest.mark.parametrize(("coverage", "budget", "moves", "charged"), [
+    (False, 20, 13, 0),     # the strategic agent's own moves may not make the run limit costlier
+    (True, 0, 13, 0),       # the agents' plan with no detour steps left: the shortest safe plan
+    (True, 20, 15, 2),      # their plan goes on while its cost fits: into (6, 1, 0), 2 steps
+], ids=["strategic-only", "agents-agree-no-budget", "agents-agree"])
+def test_without_the_guard_the_shortest_path_flies_a_run_over_the_timeout_and_with_it_none(
+    coverage: bool, budget: int, moves: int, charged: int,
+) -> None:
+    outage = strip_outage()
+    config = ArbiterConfig(detour_budget_steps=budget)
+    unguarded = fly(None, coverage, config).record.cells
+    assert longest_run_cells(unguarded, outage) == 9
+    assert outage_runs_s([outage[c] for c in unguarded[1:]], STEP_S).failsafe_events == 1
+    guarded = fly(paper_guard(outage), coverage, config)
+    cells = guarded.record.cells
+    assert longest_run_cells(cells, outage) <= 7
+    assert outage_runs_s([outage[c] for c in cells[1:]], STEP_S).failsafe_events == 0
+    assert (guarded.record.steps, guarded.detour_steps) == (moves, charged)
+    assert (5, 0, 0) in cells and Source.OUTAGE_GUARD.value in guarded.sources
+
+
+def test_without_any_safe_path_the_guard_stays_out_of_the_flight() -> None:
+    # A limit of 3 moves: every path enters at least 4 outage cells in a row (x = 1 .. 4).
+    outage = strip_outage()
+    assert fly(paper_guard(outage, limit=3), False).record.cells == fly(None, False).record.cells
+
+
+def test_where_the_shortest_path_is_safe_the_guard_changes_nothing() -> None:
+    outage = np.zeros(SHAPE, dtype=bool)
+    outage[2:5, :, :] = True               # a 3-cell hole: within the limit
+    assert fly(paper_guard(outage), True).record.cells == fly(None, True).record.cells
+
+
+def test_the_node_side_arbiter_flies_the_guarded_flight_and_follows_the_measured_run() -> None:
+    world, outage = strip_world(), strip_outage()
+    q = shortest_path_table(world.occupied, GOAL)
+    fa = FlightArbiter(world, 6, SAFE, MissionConfig(), THRESHOLD_DB, outage, LinkLossConfig.uniform())
+    fa.start(GOAL)
+    next_state, _ = cached_transitions(SHAPE, 6)
+    cell, stamp, cells, sources = START, 0, [START], []
+    while fa.tracker.outcome is Outcome.FLYING:
+        state = world.grid.flat_index(cell)
+        move = fa.choose(cell, q[state], q[state])
+        fa.record(stamp, cell, move)
+        fa.tracker.record_link(stamp, 0.0 if outage[cell] else 20.0)   # measured as believed
+        sources.append(move.decision.source)
+        stamp += 1
+        cell = move.next_cell
+        cells.append(cell)
+        fa.tracker.observe(cell, stamp)
+    assert fa.tracker.outcome is Outcome.ARRIVED
+    assert cells == fly(paper_guard(outage), True).record.cells
+    assert Source.OUTAGE_GUARD in sources
+
+    # The run so far counts a step by its measured link when a sample is attached, else by the
+    # belief: (5, 0, 0) is believed covered; measured in outage, it lengthens the run.
+    fa.start(GOAL)
+    fa.tracker.record_decision(100, (4, 0, 0), 0, "agree")
+    fa.tracker.record_decision(101, (5, 0, 0), 0, "agree")
+    assert fa.run_units((6, 0, 0)) == 1
+    fa.tracker.record_link(101, 0.0)
+    assert fa.run_units((6, 0, 0)) == 2
