@@ -110,6 +110,7 @@ class StrategicNode(Node):
         self.proposals = 0
         self.replans = 0
         self._trainer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="strategic-train")
+        self._queued: list[Future] = []  # the trainings of the current goal: a newer one cancels them
 
         self._proposal_pub = self.create_publisher(JointState, topics.STRATEGIC_PROPOSAL, COMMAND_QOS)
         self._planned_pub = self.create_publisher(Path, topics.PATH_PLANNED, LATCHED_QOS)
@@ -181,15 +182,20 @@ class StrategicNode(Node):
             self._state = "training"
             config = self.config
             shared = self.flights.agent
+            # A superseded training not started yet would delay this one on the single worker.
+            for queued in self._queued:
+                queued.cancel()
+            self._queued = []
         self._publish_status()
         store_dir = self.params.get(StoreConfig).directory
+        jobs = [(train_plan, self.world, config, goal, anchor, store_dir, self.motion, shared)]
         if config.first_table() is not None:
-            first = self._trainer.submit(first_plan, self.world, config, goal, anchor, self.motion, shared)
-            first.add_done_callback(lambda f: self._on_trained(f, generation))
-        future = self._trainer.submit(
-            train_plan, self.world, config, goal, anchor, store_dir, self.motion, shared
-        )
-        future.add_done_callback(lambda f: self._on_trained(f, generation))
+            jobs.insert(0, (first_plan, self.world, config, goal, anchor, self.motion, shared))
+        for job in jobs:
+            future = self._trainer.submit(*job)
+            with self._lock:
+                self._queued.append(future)
+            future.add_done_callback(lambda f: self._on_trained(f, generation))
 
     def _on_trained(self, future: Future, generation: int) -> None:
         """Worker thread: swap the new plan in, unless a newer goal superseded it.
@@ -197,6 +203,8 @@ class StrategicNode(Node):
         A first table (``Plan.source`` "first") is swapped in only while no table serves the
         goal; None (no usable first table) changes nothing.
         """
+        if future.cancelled():
+            return
         try:
             plan: Plan | None = future.result()
         except (ConfigError, StoreError) as error:
