@@ -203,12 +203,14 @@ class MemorySampler(threading.Thread):
 
 
 def stack_figures(
-    scenario: Scenario, log_dir: Path, cache_dir: str, one_process: bool = False
+    scenario: Scenario, log_dir: Path, cache_dir: str, one_process: bool = False,
+    coverage_timeout_s: float = COVERAGE_TIMEOUT_S,
 ) -> dict[str, Any]:
     """Start-up, goal -> first setpoint and memory of the four node processes over DDS.
 
     The nodes share their radio map through ``cache_dir`` (``""``: each computes its own);
-    ``one_process``: the four nodes are components of one process (``--one-process``).
+    ``one_process``: the four nodes are components of one process (``--one-process``);
+    ``coverage_timeout_s``: how long to wait for the coverage goal table after the goal.
     """
     import rclpy
     from geometry_msgs.msg import PoseStamped
@@ -258,7 +260,7 @@ def stack_figures(
             # The coverage goal table trains in parallel: its time, and the memory it takes,
             # are part of the new destination's cost (counted from the goal, like the setpoint).
             waited = waited_s("waiting for the coverage goal table",
-                              lambda: client.state_of(COVERAGE_NODE) == COVERAGE_READY, COVERAGE_TIMEOUT_S)
+                              lambda: client.state_of(COVERAGE_NODE) == COVERAGE_READY, coverage_timeout_s)
             if math.isfinite(waited):
                 coverage_ready_s = time.monotonic() - mission.goal_sent_at
             if setpoints:
@@ -343,6 +345,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--one-process", action="store_true",
                         help="run the stack's four nodes as components of one process (sar-uav mission "
                              "--one-process)")
+    parser.add_argument("--coverage-timeout-s", type=float, default=COVERAGE_TIMEOUT_S,
+                        help=f"longest wait for the coverage goal table after the goal, s "
+                             f"(default {COVERAGE_TIMEOUT_S:g})")
     parser.add_argument("--json", metavar="PATH", help="write the figures (JSON) here")
     args = parser.parse_args(argv)
     try:
@@ -353,6 +358,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--sizes-km: got {args.sizes_km!r}; accepted: edges in [0.2, 20] km")
     if args.destinations < 0:
         parser.error(f"--destinations: got {args.destinations}; accepted: a whole number >= 0")
+    if not args.coverage_timeout_s > 0.0:
+        parser.error(f"--coverage-timeout-s: got {args.coverage_timeout_s:g}; accepted: seconds > 0")
     base = load_scenario(args.scenario)
     load_before = Path("/proc/loadavg").read_text().split()[:3]
     rows = []
@@ -372,7 +379,7 @@ def main(argv: list[str] | None = None) -> int:
             if not args.no_stack:
                 cache_dir = str(directory / f"cache-{size_km:g}km") if args.cache == "on" else ""
                 row["stack"] = stack_figures(scenario, directory / f"logs-{size_km:g}km", cache_dir,
-                                             args.one_process)
+                                             args.one_process, args.coverage_timeout_s)
             rows.append(row)
             print(f"  measured {size_km:g} km: {json.dumps(row, default=str)}", file=sys.stderr)
     load_after = Path("/proc/loadavg").read_text().split()[:3]

@@ -43,6 +43,10 @@
       # and 20 000 episodes are enough there (docs/learning.md "Scale").
       corridor_margin_m: 500.0 # corridor half-width, m
       episodes: 20000          # training episodes per destination
+      # The first setpoint waits for a quick first table only: 100 m corridor, 10 000 episodes
+      # (about 0.4 s CPU for a 5 km flight), flown until the 500 m table replaces it.
+      first_corridor_margin_m: 100.0 # first table's corridor half-width, m
+      first_episodes: 10000    # first table's training episodes
     coverage:
       max_steps: 2000          # band table: step cap of one training episode, moves
       goal_max_steps: 2500     # goal table: step cap of one training episode, moves
