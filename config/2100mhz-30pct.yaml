@@ -35,7 +35,7 @@
     sim:
       max_climb_mps: 15.0     # the paper's vehicle: 15 m/s in every direction (Table I), so no move
       max_descent_mps: 15.0   # is slowed and the move costs are the move lengths (docs/world.md)
-# The simulator alone (the agents declare no sim.link_loss_*): the paper's flights count the
+# The simulator alone (no agent declares sim.link_loss_action): the paper's flights count the
 # link-loss failsafe (status, report, bench paper) but do not fly it, so they stay as they were.
 /**/uav_sim:
   ros__parameters:

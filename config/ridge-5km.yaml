@@ -46,7 +46,7 @@
     coverage:
       band_table_at_start: false  # proposals come from goal tables only (goal_conditioned): the node is
                                   # ready at once, as in wide-5km (the band table is the slow part at start)
-# The simulator alone (the agents declare no sim.link_loss_*): this single-site SNR scenario counts
+# The simulator alone (no agent declares sim.link_loss_action): this single-site SNR scenario counts
 # the link-loss failsafe (status, report, bench) but does not fly it, like the paper's three; with
 # rtl (the default) a 5 s outage would end the flight (issue 13; docs/radio.md, the failsafe).
 /**/uav_sim:

@@ -22,21 +22,34 @@ State and distances
     the fewest moves without that constraint (``steps_to_goal``) and
     ``P = D - d >= 0`` the moves the run limit costs from that state.
 
-The rule (``RunPlan.check``), after ``decide`` and the obstacle guard
-    A move is kept if it does not make the run limit costlier: ``P(next) <= P(now)``, that is
-    it costs no more moves under the run limit than without it. Otherwise it is replaced by the
-    first move of a shortest safe plan (``D(next) = D(now) - 1``; among several, the coverage
-    favourite, then the strategic one). Such a move never raises P, so
+The rule (``RunPlan.check``, after ``decide`` and the obstacle guard)
+    While the flight has a safe plan, ``decide`` gets ``D`` of every next state as its
+    ``distance_to_go``: a coverage detour is charged what it costs under the run limit, and a
+    detour into a state without a safe plan is no candidate. Then the decided move:
 
-    * **safety**: from a state with a safe plan (D finite) every flown state has one, and no
-      run exceeds L. If the take-off state has one, the flight has no failsafe (with the belief
-      right): wherever ``min_longest_outage`` has no failsafe, neither has the arbiter;
-    * **no new cycles**: a replacement that makes no progress in plain moves lowers P by at
-      least 1, and P >= 0 is an integer; while P stays the same every move costs as much as in
-      the plain distance, so the flight cycles only where it did without the guard (detours
-      are bounded by the detour budget);
-    * **cost**: where the plain shortest paths have no long run, P = 0 along them and the guard
-      never acts (the flights are those of the unguarded rule).
+    * a coverage detour is kept (``decide`` charged it to the detour budget);
+    * a move both agents agree on is kept if its cost ``D(next) - (D(now) - 1)`` fits in the
+      detour steps left, and charged to them: the coverage agent's plan leads while it is safe
+      (its plan may be longer than the shortest safe one and enter fewer outage cells);
+    * the strategic agent's own move (the coverage agent disagreed, or is silent) is kept if it
+      does not make the run limit costlier: ``P(next) <= P(now)``;
+    * any other move is replaced by the first move of a shortest safe plan (``D(next) = D(now)
+      - 1``; among several, the coverage favourite, then the strategic one), and from then on
+      the flight keeps only such moves (``RunPlan.leading``): the agents' plan has been seen to
+      run into the limit, and following it again would spend the detour budget going in and
+      out of the same hole.
+
+    Why it works:
+
+    * **safety**: every kept or replaced move has a safe plan after it, so from a start with
+      one, no run exceeds L (with the belief right): wherever ``min_longest_outage`` has no
+      failsafe, neither has the arbiter;
+    * **no new cycles**: ``P + detour steps left`` never grows (a charged move raises P by at
+      most its charge; a replacement never raises P, and lowers it unless it makes plain
+      progress), so the guard adds no cycle the unguarded rule did not have;
+    * **cost**: where the plain shortest paths have no long run, D = d along them and the guard
+      never acts; on the flights where it acts the flight is at most the detour budget longer
+      than the shortest safe plan.
 
     When no safe plan exists from the flight's start, the guard stays out of the flight (the
     failsafe cannot be avoided: the rule is left as it was). When the run measured in flight
