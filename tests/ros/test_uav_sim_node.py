@@ -120,11 +120,22 @@ def test_setpoint_100_m_away_is_reached_at_15_mps(sim: SimView) -> None:
     sim.send_setpoint(target.tolist())
     sim.probe.wait_for(lambda: np.array_equal(position_of(sim.poses[-1]), target), TIMEOUT_S, "arrival")
     moving = [p for p in sim.poses if not np.array_equal(position_of(p), start)]
-    first, arrived = moving[0], next(p for p in moving if np.array_equal(position_of(p), target))
-    x_first = position_of(first)[0]
+    first = moving[0]
+    x_first, first_ns = position_of(first)[0], stamp_to_ns(first.header.stamp)
     # 1.5 m per 0.1 s tick: from the first moving pose, the rest of the way takes whole ticks.
     ticks_left = math.ceil((target[0] - x_first) / 1.5 - 1e-9)
-    assert stamp_to_ns(arrived.header.stamp) - stamp_to_ns(first.header.stamp) == ticks_left * STEP_NS
+    arrival_ns = first_ns + ticks_left * STEP_NS
+    # Poses are best effort: a lost sample must not move the arrival (a loaded run lost the
+    # arrival pose, and the next one was taken for it). So every received pose is checked
+    # against where the UAV must be at its stamp: 1.5 m further per tick, at the target from
+    # the arrival tick on, never before it.
+    for pose in moving:
+        ticks = (stamp_to_ns(pose.header.stamp) - first_ns) // STEP_NS
+        expected_x = target[0] if ticks >= ticks_left else x_first + 1.5 * ticks
+        assert position_of(pose)[0] == pytest.approx(expected_x, abs=1e-9), (ticks, ticks_left)
+    assert any(stamp_to_ns(p.header.stamp) >= arrival_ns for p in moving)
+    # Most of the flight was seen (a lost sample is rare, not the rule).
+    assert sum(stamp_to_ns(p.header.stamp) < arrival_ns for p in moving) >= 0.5 * ticks_left
     assert x_first - start[0] == pytest.approx(1.5 * round((x_first - start[0]) / 1.5), abs=1e-9)
     speeds = {round(o.twist.twist.linear.x, 9) for o in sim.odoms if o.pose.pose.position.x < target[0]}
     assert speeds - {0.0} == {15.0}

@@ -143,6 +143,8 @@ class WriterServer:
                 with pytest.raises(ProcessLookupError):
                     os.kill(pid, 0)
                 return saved[-1]
+            # A loaded run once got a line of more than two words here; name it if it comes again.
+            assert len(line) == 2, f"unexpected line from the writer server after the kill: {line}"
             word, value = line
             if word == "ended":
                 assert int(value) == -signal.SIGKILL
