@@ -3,7 +3,8 @@
 Run as a process of its own (``python link_flood.py --namespace /ns --out result.json ...``);
 run it twice, once to flood and once (``--rate-hz 0 --time-answers``) to time, so that the
 answers are timed by a process that does nothing else. From its first pose on, for
-``--duration-s`` seconds, it
+``--duration-s`` seconds (or, with ``--samples N``, until N samples are sent, ``--duration-s``
+then being the deadline), it
 
 * publishes ``link`` samples at ``--rate-hz`` (catching up when a timer tick is late), each
   stamped at the newest pose heard: the pose's own stamp for the first sample after a pose
@@ -119,11 +120,13 @@ class LinkFlood(Node):
 
 
 def command(namespace: str, scenario: str, world: dict[str, object], rate_hz: float, duration_s: float,
-            bad_every: int, out: Path, time_answers: bool = False) -> list[str]:
+            bad_every: int, out: Path, time_answers: bool = False, samples: int | None = None) -> list[str]:
     """The argv that runs this script with these options."""
     argv = [sys.executable, __file__, "--namespace", namespace, "--scenario", scenario,
             "--world", json.dumps(world), "--rate-hz", str(rate_hz), "--duration-s", str(duration_s),
             "--bad-every", str(bad_every), "--out", str(out)]
+    if samples is not None:
+        argv += ["--samples", str(samples)]
     return argv + (["--time-answers"] if time_answers else [])
 
 
@@ -135,6 +138,8 @@ def main() -> None:
     parser.add_argument("--rate-hz", type=float, default=1000.0, help="0: no flood")
     parser.add_argument("--time-answers", action="store_true", help="time the answers to each pose")
     parser.add_argument("--duration-s", type=float, default=60.0, help="from the first pose heard")
+    parser.add_argument("--samples", type=int, default=None,
+                        help="stop once this many samples are sent (--duration-s is then the deadline)")
     parser.add_argument("--bad-every", type=int, default=100)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", required=True)
@@ -144,7 +149,12 @@ def main() -> None:
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
-        while node.started_s is None or time.monotonic() - node.started_s < args.duration_s:
+        # A count, not a time, makes the same flood on a loaded machine as on a quiet one: the
+        # sender keeps its rate only when it gets the CPU, and then simply takes longer.
+        while node.started_s is None or (
+            time.monotonic() - node.started_s < args.duration_s
+            and (args.samples is None or node.sent < args.samples)
+        ):
             executor.spin_once(timeout_sec=TICK_S)
         Path(args.out).write_text(json.dumps(node.result()))
     finally:
