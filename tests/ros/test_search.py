@@ -1,14 +1,17 @@
 """``sar-uav search`` end to end over real DDS: two UAV stacks, the planner, a report, a UAV lost.
 
 Each test runs the real command as a subprocess (the ROS domain is this test run's, from
-tests/conftest.py): two UAV stacks in ``/uav1`` and ``/uav2`` and the ``search_planner``, nine
-processes, search a corner of ``SMALL_WORLD`` (helpers/small_scenario.py), where a stack starts
-in seconds. The report is checked against an independent re-derivation: the plan's searchable
-columns computed here from the same inputs, and what the flown tracks saw (``seen_columns``).
+tests/conftest.py): two UAV stacks in ``/uav1`` and ``/uav2`` and the ``search_planner`` search a
+corner of ``SMALL_WORLD`` (helpers/small_scenario.py), where a stack starts in seconds. The
+report is checked against an independent re-derivation: the plan's searchable columns computed
+here from the same inputs, and what the flown tracks saw (``seen_columns``).
 
-The team fault: once ``/uav2`` has flown to two of its waypoints, its simulator is killed with
-SIGKILL; the planner hears neither pose nor status from it, drops it after the silence timeout,
-and ``/uav1`` sees the rest of ``/uav2``'s part.
+The first test runs each UAV's stack in one process (``--one-process``, three processes in all:
+each node process costs about 2 s of CPU to start, and CI's budget is tight). The team fault
+runs nine, one per node as under ``ros2 launch``, since it kills one UAV's simulator: once
+``/uav2`` has flown to two of its waypoints, its simulator is killed with SIGKILL; the planner
+hears neither pose nor status from it, drops it after the silence timeout, and ``/uav1`` sees
+the rest of ``/uav2``'s part.
 """
 
 from __future__ import annotations
@@ -82,7 +85,8 @@ def no_processes_left(scenario: Path) -> bool:
 
 def test_two_uavs_search_the_area_and_the_report_re_derives(scenario: Path, tmp_path: Path) -> None:
     report_path = tmp_path / "search.json"
-    command = search_command(scenario, SMALL_AREA, report_path, "--png", str(tmp_path / "s.png"))
+    command = search_command(scenario, SMALL_AREA, report_path, "--png", str(tmp_path / "s.png"),
+                             "--one-process")
     result = subprocess.run(command, capture_output=True, text=True, timeout=SEARCH_TIMEOUT_S + 120)
     assert result.returncode == 0, result.stdout + result.stderr
     assert "search done" in result.stdout

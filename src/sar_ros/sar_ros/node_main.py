@@ -26,7 +26,9 @@ works the same under ``ros2 run`` and ``sar-uav mission --executor``.
 
 Several nodes in one process (``run_nodes``): the nodes are built in order in one context and
 spun by one executor; ``sar-uav mission --one-process`` runs a UAV's nodes so
-(``sar_tools.uav_stack``), while each node still runs alone under ``ros2 run``.
+(``sar_tools.uav_stack``), while each node still runs alone under ``ros2 run``. Their
+node-qualified rules (``-p uav_sim:sim.publish_clock:=false``) reach them in a namespace too
+(``sar_ros.node_rules``: rcl alone would give them only to un-namespaced nodes).
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from __future__ import annotations
 import os
 import signal
 import sys
+import tempfile
 from collections.abc import Callable, Sequence
 from types import FrameType
 
@@ -43,6 +46,8 @@ from rclpy.logging import get_logger
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from sar_core.errors import ConfigError
+
+from sar_ros.node_rules import params_file_text, split_node_rules, with_params_file
 
 EXIT_OK = 0
 EXIT_BAD_PARAMETER = 2
@@ -114,6 +119,20 @@ def run_node(
     return run_nodes([node_class], args, executor_factory, exit_process)
 
 
+def _init_context(args: list[str] | None, several_nodes: bool) -> None:
+    """``rclpy.init``; for several nodes, with their node-qualified rules in a params file."""
+    argv = list(sys.argv if args is None else args)
+    kept, rules = split_node_rules(argv) if several_nodes else (argv, {})
+    if not rules:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        return
+    # rcl reads params files in rclpy.init, so the file lives only as long as that call.
+    with tempfile.NamedTemporaryFile("w", prefix="sar-uav-node-rules-", suffix=".yaml") as file:
+        file.write(params_file_text(rules))
+        file.flush()
+        rclpy.init(args=with_params_file(kept, file.name), signal_handler_options=SignalHandlerOptions.NO)
+
+
 def run_nodes(
     node_classes: Sequence[Callable[[], Node]],
     args: list[str] | None = None,
@@ -133,7 +152,7 @@ def run_nodes(
         get_logger("node_main").fatal(f"refused executor at start: {err}")
         factory, code = None, EXIT_BAD_PARAMETER
     try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        _init_context(args, several_nodes=len(node_classes) > 1)
         for node_class in node_classes if factory is not None else ():
             try:
                 nodes.append(node_class())
