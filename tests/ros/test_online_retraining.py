@@ -2,8 +2,9 @@
 agent's next flights enter fewer outage steps than a frozen agent's on the same flights.
 
 Two sequences (``sar_tools.online_retraining``), one after the other, each with its own four
-node processes in a namespace of its own: the coverage agent with ``online.enabled`` true,
-then false. Each flies the same goal from take-off ``FLIGHTS`` times, with uav_sim's ``reset``
+nodes in a namespace of its own (as components of one process, ``--one-process``: what is tested
+is the learning, and each node process costs about 2 s of CPU to start): the coverage agent
+with ``online.enabled`` true, then false. Each flies the same goal from take-off ``FLIGHTS`` times, with uav_sim's ``reset``
 between flights. In the first flight, once the arbiter has flown ``CHANGE_AT_STEP`` steps, an
 interference zone is switched on through uav_sim's parameters, across the diagonal route to
 the goal: every free cell within 50 m of (170, 170) m, at every altitude, loses 40 dB of SNR,
@@ -75,7 +76,7 @@ def runs(scene, tmp_path_factory: pytest.TempPathFactory) -> dict[str, SequenceR
     try:
         results = {
             label: fly_sequence(plan, online, f"/retrain_{label}_{os.getpid()}",
-                                Path(tmp_path_factory.mktemp(label)), context)
+                                Path(tmp_path_factory.mktemp(label)), context, one_process=True)
             for label, online in (("adaptive", True), ("frozen", False))
         }
     finally:

@@ -349,11 +349,14 @@ def fly_sequence(
     flight_timeout_s: float = 60.0,
     settle_s: float = 0.5,
     on_flight: Callable[[FlownFlight], None] | None = None,
+    one_process: bool = False,
 ) -> SequenceResult:
     """Start the nodes in ``namespace``, fly ``plan`` with the coverage agent online or frozen,
     stop the nodes. ``settle_s`` (wall) is waited after a reset with the UAV seen at take-off,
     so that no pose from before the reset reaches the arbiter after the next goal.
-    ``on_flight`` is called with each flight as it ends (progress output).
+    ``on_flight`` is called with each flight as it ends (progress output). ``one_process``: the
+    nodes as components of one process (``sar-uav mission --one-process``), one start-up instead
+    of four.
 
     Raises MissionError (a node died, a deadline passed, a refused parameter, a flight that did
     not start at take-off) and NodeStartError (the workspace is not built).
@@ -363,7 +366,7 @@ def fly_sequence(
     coverage = {**plan.coverage_parameters, "online.enabled": online}
     spec = MissionSpec(plan.scenario, plan.goal_m, namespace, parameters={
         SIM_NODE: {"sim.speed_factor": plan.speed_factor}, COVERAGE_NODE: coverage,
-    })
+    }, one_process=one_process)
     mission = Mission(spec, log_dir)
     t0 = time.monotonic()
     run: _Run | None = None
