@@ -3,14 +3,14 @@ agent's next flights enter fewer outage steps than a frozen agent's on the same 
 
 Two sequences (``sar_tools.online_retraining``), one after the other, each with its own four
 nodes in a namespace of its own (as components of one process, ``--one-process``: what is tested
-is the learning, and each node process costs about 2 s of CPU to start): the coverage agent
-with ``online.enabled`` true, then false. Each flies the same goal from take-off ``FLIGHTS``
-times, with uav_sim's ``reset`` between flights. In the first flight, once the arbiter has flown ``CHANGE_AT_STEP`` steps, an
-interference zone is switched on through uav_sim's parameters, across the diagonal route to
-the goal: every free cell within 50 m of (170, 170) m, at every altitude, loses 40 dB of SNR,
-which puts it in outage. The route has many equally short staircase variants, so a coverage
-agent that has measured the zone can go round it at no extra cost, while a frozen agent flies
-the model's route through it every time.
+is the learning, and each node process costs about 2 s of CPU to start): the coverage agent with
+``online.enabled`` true, then false. Each flies the same goal from take-off ``FLIGHTS`` times,
+with uav_sim's ``reset`` between flights. In the first flight, once the arbiter has flown
+``CHANGE_AT_STEP`` steps, an interference zone is switched on through uav_sim's parameters,
+across the diagonal route to the goal: every free cell within 50 m of (170, 170) m, at every
+altitude, loses 40 dB of SNR, which puts it in outage. The route has many equally short
+staircase variants, so a coverage agent that has measured the zone can go round it at no extra
+cost, while a frozen agent flies the model's route through it every time.
 
 Outage steps are counted from the arbiter's final status (the SNR uav_sim measured at each
 step, fading included): the adaptive agent's flights after the change flight must have fewer.
