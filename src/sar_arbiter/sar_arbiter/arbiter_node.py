@@ -216,6 +216,9 @@ class ArbiterNode(Node):
             self._publish_status()
             return
         self.state_override = ""
+        # The agents start their tables first: the flight's distance fields (about 1 s at
+        # 25 km^2) are built meanwhile, and no proposal is read before this callback returns.
+        self._goal_pub.publish(msg)
         self.flight.start(cell)
         self._watch.start_flight()
         # The first move of a flight is decided from wherever the UAV is.
@@ -223,7 +226,6 @@ class ArbiterNode(Node):
         self._flown_poses = []
         self._decision_point = None
         self._book.start_flight(cell)
-        self._goal_pub.publish(msg)
         self.get_logger().info(f"goal accepted: cell {list(cell)}")
         self._publish_status()
 
