@@ -14,8 +14,10 @@ re-plans), plus the 5 km flight (take-off to 3.5 km east and north, 5 km away):
   (its narrow corridor connects and its greedy flight arrives; else the node waits for the
   full table);
 * **full table**: ``goal_planner.train_plan`` (``strategic.corridor_margin_m``), trained next;
-* **arbiter**: ``moves_to_goal``, the exact moves-to-goal field the arbiter builds on each goal
-  (its own process, in parallel with the agents);
+* **arbiter**: ``FlightArbiter.start``, what the arbiter does on each goal before it can decide
+  (the exact moves-to-goal field, and the outage-run guard's fields over (cell, outage run)
+  when ``arbiter.outage_run_guard`` is on; its own process, in parallel with the agents), with
+  the outage belief the arbiter node builds from the radio map;
 * **first setpoint** = max(the first table, or the full one where there is no first table;
   the arbiter's field): the two run in parallel in the stack, and the arbiter decides once
   both are there (the coverage agent trains its goal table meanwhile, and the arbiter flies
@@ -45,11 +47,16 @@ from typing import Any
 
 import numpy as np
 import yaml
-from sar_arbiter.steps_to_goal import moves_to_goal
+from sar_arbiter.decision import ArbiterConfig
+from sar_arbiter.flight_arbiter import FlightArbiter
+from sar_arbiter.mission_tracker import MissionConfig
 from sar_core.grid import Cell
+from sar_core.link_failsafe import LinkLossConfig
+from sar_core.link_quality import link_quality_map, outage_threshold_db
 from sar_core.motion import PREFIX as MOTION_PREFIX
 from sar_core.motion import MotionConfig
 from sar_core.params import from_flat
+from sar_core.radio_map import RadioConfig, compute_radio_map
 from sar_core.reachability import reachable_mask, sample_destinations
 from sar_core.reference_paths import shortest_path
 from sar_core.rollout import FlightOutcome, FlightRecord
@@ -98,8 +105,10 @@ def five_km_goal(world: World, reachable: np.ndarray) -> Cell | None:
 class Stack:
     """What the strategic node and the arbiter do on a goal, in this process."""
 
-    def __init__(self, world: World, config: StrategicConfig, motion: MotionConfig) -> None:
-        self.world, self.config, self.motion = world, config, motion
+    def __init__(
+        self, world: World, config: StrategicConfig, motion: MotionConfig, arbiter: FlightArbiter
+    ) -> None:
+        self.world, self.config, self.motion, self.arbiter = world, config, motion, arbiter
         self.flights = PlanFlights(world, config, motion)
         self.moves_per_s = motion.max_speed_mps / world.grid.cell_size_m
 
@@ -108,7 +117,7 @@ class Stack:
         start = world.takeoff_cell if anchor is None else anchor
         first, first_s, first_cpu = timed(first_plan, world, config, goal, anchor, motion, shared)
         full, full_s, full_cpu = timed(train_plan, world, config, goal, anchor, "", motion, shared)
-        _, field_s, field_cpu = timed(moves_to_goal, world.occupied, goal, config.connectivity)
+        _, field_s, field_cpu = timed(self.arbiter.start, goal)
         table_s = first_s if first is not None else first_s + full_s   # the node trains them in turn
         optimum = len(shortest_path(world.occupied, start, goal)) - 1
         flown, replans = self.flown(first, full, start, full_s, anchor)
@@ -153,6 +162,25 @@ class Stack:
         return record.steps / optimum
 
 
+def flight_arbiter(scenario: Scenario, world: World, connectivity: int) -> FlightArbiter:
+    """The arbiter's flight state as its node builds it, the outage belief from the radio map."""
+    radio = scenario.section(RadioConfig, "radio.")
+    quality = link_quality_map(world, radio, compute_radio_map(world, radio))
+    with np.errstate(invalid="ignore"):
+        outage = ~(quality.value_db >= quality.threshold_db) & ~world.occupied
+    return FlightArbiter(
+        world, connectivity, scenario.section(ArbiterConfig, "arbiter."),
+        scenario.section(MissionConfig, "mission."), outage_threshold_db(radio), outage,
+        sim_section(scenario, LinkLossConfig),
+    )
+
+
+def sim_section(scenario: Scenario, cls: type[Any]) -> Any:
+    """``cls`` from the scenario's ``sim.`` keys that are its fields (the simulator has more)."""
+    fields = {MOTION_PREFIX + f.name for f in dataclasses.fields(cls)}
+    return from_flat(cls, {k: v for k, v in scenario.flat.items() if k in fields}, MOTION_PREFIX)
+
+
 def summary(flights: list[dict[str, Any]]) -> dict[str, Any]:
     def stat(key: str) -> dict[str, float]:
         values = np.array([f[key] for f in flights], dtype=np.float64)
@@ -184,10 +212,8 @@ def measure(
     given = (("first_corridor_margin_m", first_margin_m), ("first_episodes", first_episodes))
     changes = {k: v for k, v in given if v is not None}
     config = dataclasses.replace(config, **changes)
-    # The simulator's other sim.* keys (its failsafe) are not the vehicle's speed limits.
-    fields = {MOTION_PREFIX + f.name for f in dataclasses.fields(MotionConfig)}
-    motion = from_flat(MotionConfig, {k: v for k, v in scenario.flat.items() if k in fields}, MOTION_PREFIX)
-    stack = Stack(world, config, motion)
+    motion = sim_section(scenario, MotionConfig)
+    stack = Stack(world, config, motion, flight_arbiter(scenario, world, config.connectivity))
     reachable = reachable_mask(world, config.connectivity)
     rng = np.random.default_rng(SEED)
     goals = sample_destinations(world, n, rng, reachable=reachable)
