@@ -8,7 +8,12 @@
 PYTHON ?= python3
 VENV := .venv
 VPY := $(VENV)/bin/python
-PIP := flock $(VENV)/.pip.lock $(VPY) -m pip install --disable-pip-version-check -q
+# uv installs the pinned requirements (from PyPI, as pip would) in about 30 s on a fresh machine,
+# where pip took about 2.5 min (measured 2026-12-21: 29 s against 166 s, no cache): CI's budget is
+# 10 min. uv itself is pinned and comes with pip into the new venv.
+UV_VERSION := 0.13.8
+UV := $(VENV)/bin/uv
+PIP := flock $(VENV)/.pip.lock $(UV) pip install --python $(VPY) -q
 DEPS_STAMP := $(VENV)/.requirements-installed
 TEST_DEPS_STAMP := $(VENV)/.requirements-test-installed
 BUILD_STAMP := install/.sar-uav-built
@@ -23,7 +28,10 @@ $(VPY):
 	@$(PYTHON) -c 'import sys; assert sys.version_info >= (3, 11), "Python >= 3.11 is needed, found " + sys.version.split()[0]'
 	$(PYTHON) -m venv $(VENV)
 
-$(DEPS_STAMP): requirements.txt | $(VPY)
+$(UV): | $(VPY)
+	$(VPY) -m pip install --disable-pip-version-check -q uv==$(UV_VERSION)
+
+$(DEPS_STAMP): requirements.txt | $(UV)
 	$(PIP) -r requirements.txt
 	touch $@
 
