@@ -106,13 +106,17 @@ def test_signed_link_over_udp(tmp_path: Path, vehicle_signs: bool) -> None:
     key_file = tmp_path / "key.hex"
     key_file.write_text("5a" * 32 + "\n")
     port = free_port()
+    # The bridge's deadline spans many heartbeats: it was 1 s at the emulator's default 1 Hz, so a
+    # first heartbeat sent before the bridge had bound its port (UDP: lost) failed the signed case
+    # under load. 20 heartbeats in the window; the unsigned case must ignore every one of them.
     vehicle = EmulatorConfig(
         connection=f"udpout:127.0.0.1:{port}",
         climb_rate_mps=20.0,
+        heartbeat_rate_hz=10.0,
         signing_key_file=str(key_file) if vehicle_signs else "",
     )
     config = MavlinkConfig(
-        connection=f"udpin:127.0.0.1:{port}", signing_key_file=str(key_file), heartbeat_wait_s=1.0
+        connection=f"udpin:127.0.0.1:{port}", signing_key_file=str(key_file), heartbeat_wait_s=2.0
     )
     with EmulatorServer(vehicle) as server:
         bridge = MavlinkBridge(config, MissionGeometry((0.0, 0.0, 0.0), 5.0), Events()).start()
@@ -124,7 +128,7 @@ def test_signed_link_over_udp(tmp_path: Path, vehicle_signs: bool) -> None:
         with server.locked():
             assert server.emulator.counters.bad_input == 0 if vehicle_signs else not server.emulator.armed
     if not vehicle_signs:  # an unsigned autopilot is not heard at all
-        assert bridge.status_values()["last_error"].startswith("no autopilot heartbeat within 1.0 s")
+        assert bridge.status_values()["last_error"].startswith("no autopilot heartbeat within 2.0 s")
 
 
 def test_a_failing_connection_is_reported_and_ends_the_bridge() -> None:
