@@ -34,7 +34,7 @@ from sar_core.world import build_world
 from sar_ros.node_main import EXECUTOR_ENV, EXECUTORS
 
 from sar_tools.cli import UserError
-from sar_tools.foxglove_live import DEFAULT_PORT, LOOPBACK
+from sar_tools.foxglove_defaults import DEFAULT_PORT, LOOPBACK
 from sar_tools.mission import (
     ARBITER_NODE,
     SIM_NODE,
@@ -49,7 +49,6 @@ from sar_tools.mission import (
 from sar_tools.mission_client import MissionError, NodeCrashed
 from sar_tools.mission_ground import check_ground_domain, fill_missing_snr, ground_line
 from sar_tools.mission_mavlink import mavlink_spec, vehicle_line, vehicle_report
-from sar_tools.mission_record import FlightRecorder
 from sar_tools.mission_report import (
     INTERRUPTED,
     NO_RESULT,
@@ -209,6 +208,9 @@ def run(args: argparse.Namespace) -> int:
 
     recorder, recording = None, None
     if args.record or args.foxglove is not None:
+        # Imported here: the recorder's modules load rosbags and foxglove (half a CPU-second).
+        from sar_tools.mission_record import FlightRecorder
+
         live = (args.foxglove_host, args.foxglove) if args.foxglove is not None else None
         recorder = FlightRecorder(args.record, scenario.path, {
             "scenario": scenario.name, "namespace": args.namespace,

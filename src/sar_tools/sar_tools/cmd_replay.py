@@ -20,7 +20,6 @@ from sar_core.radio_map import RadioConfig, compute_radio_map
 from sar_core.reachability import reachable_mask
 from sar_core.world import build_world
 
-from sar_tools.bag_replay import NS_PER_S, BagError, read_flight
 from sar_tools.cli import UserError
 from sar_tools.mission import ARBITER_NODE, SIM_NODE, STRATEGIC_NODE
 from sar_tools.mission_client import FINAL_STATES, REFUSED_STATE
@@ -57,6 +56,9 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
+    # Imported here: reading a bag loads rosbags (half a CPU-second), which `sar-uav --help` never needs.
+    from sar_tools.bag_replay import NS_PER_S, BagError, read_flight
+
     try:
         flight = read_flight(args.bag, ARBITER_NODE)
     except BagError as error:

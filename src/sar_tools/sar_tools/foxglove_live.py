@@ -24,9 +24,8 @@ import foxglove
 from foxglove.websocket import ChannelView, Client, ServerListener
 
 from sar_tools.bag_writer import SERIALIZATION_FORMAT, TYPESTORE, known_type
+from sar_tools.foxglove_defaults import DEFAULT_PORT, LOOPBACK
 
-LOOPBACK = "127.0.0.1"
-DEFAULT_PORT = 8765
 SCHEMA_ENCODING = "ros2msg"
 
 

@@ -19,21 +19,16 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import matplotlib
+import numpy as np
+import numpy.typing as npt
+from sar_core.grid import Cell
+from sar_core.link_quality import outage_threshold_db, quality_name
+from sar_core.radio_map import RadioMap
+from sar_core.reference_paths import path_length_m, shortest_path
+from sar_core.world import World
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import numpy.typing as npt  # noqa: E402
-from sar_core.grid import Cell  # noqa: E402
-from sar_core.link_quality import outage_threshold_db, quality_name  # noqa: E402
-from sar_core.radio_map import RadioMap  # noqa: E402
-from sar_core.reference_paths import path_length_m, shortest_path  # noqa: E402
-from sar_core.world import World  # noqa: E402
-
-from sar_tools.flight_trace import FlightTrace, TraceStep  # noqa: E402
-from sar_tools.mission_runner import CRASHED, RESTARTED, NodeEvent  # noqa: E402
+from sar_tools.flight_trace import FlightTrace, TraceStep
+from sar_tools.mission_runner import CRASHED, RESTARTED, NodeEvent
 
 REPORT_VERSION = 1
 # Outcomes of the runner itself, besides the arbiter's (arrived, crashed, timed_out, stuck).
@@ -330,6 +325,12 @@ def render_flight_png(
 ) -> None:
     """Left: the flown path (and the A* optimum) over the coverage map of the flight's main
     altitude layer. Right: measured and predicted SNR and the altitude along the flight."""
+    # Imported here: matplotlib costs about 1 CPU-s, and a mission without --png never draws.
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     layer_k = flight_layer(report, world)
     c = world.grid.cell_size_m
     cfg = world.config

@@ -37,7 +37,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 
 from sar_tools.bag_writer import BagWriter, EndpointQos, RecordingError, known_type
-from sar_tools.foxglove_live import LOOPBACK, LiveServer
+from sar_tools.foxglove_defaults import LOOPBACK
+from sar_tools.foxglove_live import LiveServer
 
 NODE_NAME = "recorder"
 EXIT_OK = 0
