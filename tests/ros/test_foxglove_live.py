@@ -55,7 +55,7 @@ async def watch(port: int, process: subprocess.Popen[str]) -> tuple[Channels, li
             await asyncio.sleep(0.2)
     channels: Channels = {}
     decoders: dict[int, Any] = {}
-    received: list[tuple[str, Any]] = []
+    frames: list[tuple[int, bytes]] = []
     factory = DecoderFactory()
     async with ws:
         assert ws.subprotocol == "foxglove.sdk.v1"
@@ -84,8 +84,12 @@ async def watch(port: int, process: subprocess.Popen[str]) -> tuple[Channels, li
                 continue
             opcode, subscription, _ = FRAME_HEADER.unpack_from(frame)
             if opcode == MESSAGE_DATA:
-                payload = frame[FRAME_HEADER.size:]
-                received.append((channels[subscription]["topic"], decoders[subscription](payload)))
+                frames.append((subscription, frame[FRAME_HEADER.size:]))
+    # Decoded after the flight: a client that decoded each frame as it came lagged on a loaded
+    # machine, and the server drops the oldest messages of a client whose backlog is full
+    # (foxglove-sdk's message_backlog_size).
+    received = [(channels[subscription]["topic"], decoders[subscription](payload))
+                for subscription, payload in frames]
     return channels, received
 
 
