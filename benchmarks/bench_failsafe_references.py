@@ -25,10 +25,10 @@ from sar_core.longest_outage_path import min_longest_outage_path
 from sar_core.radio_map import compute_radio_map
 from sar_core.reachability import reachable_mask, sample_destinations
 from sar_core.reference_paths import min_outage_path, shortest_path
-from sar_core.scenario import load_scenario
+from sar_core.scenario import PAPER_SCENARIOS, load_scenario
 from sar_sim.uav_sim import PREFIX as SIM_PREFIX
 from sar_sim.uav_sim import SimConfig
-from sar_tools.bench_paper import DESTINATION_STREAM, PAPER_SCENARIOS, seed_world
+from sar_tools.bench_paper import DESTINATION_STREAM, seed_world
 
 
 def main() -> None:

@@ -13,8 +13,9 @@ from typing import Any
 
 import numpy as np
 import pytest
+from sar_core.scenario import PAPER_SCENARIOS
 from sar_core.world_io import load_npz
-from sar_tools.bench_paper import METHODS, PAPER_SCENARIOS
+from sar_tools.bench_paper import METHODS
 from sar_tools.bench_report import BEGIN_MARKER, END_MARKER
 from sar_tools.cli import main
 

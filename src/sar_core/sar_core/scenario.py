@@ -41,6 +41,9 @@ SECTIONS = (
 # Dotted parameters of ROS itself that a parameter file may also set.
 ROS_PREFIXES = ("qos_overrides",)
 
+# The shipped scenarios of the paper's evaluation (Table II, Fig. 4 and 5): 900 MHz / 5 %,
+# 1800 MHz / 15 % and 2100 MHz / 30 % obstacles.
+PAPER_SCENARIOS = ("900mhz-5pct", "1800mhz-15pct", "2100mhz-30pct")
 CONFIG_DIR_ENV = "SAR_UAV_CONFIG_DIR"
 SHARE_PACKAGE = "sar_tools"
 PARAMS_KEY = "ros__parameters"

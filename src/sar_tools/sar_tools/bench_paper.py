@@ -82,7 +82,6 @@ from sar_sim.uav_sim import SimConfig
 from sar_tools.bench_metrics import ScoredFlight, flight_metrics, summarize
 from sar_tools.cmd_train import agent_config
 
-PAPER_SCENARIOS = ("900mhz-5pct", "1800mhz-15pct", "2100mhz-30pct")
 METHODS = ("paper", "default", "astar", "min_outage", "min_longest_outage")
 AGENT_METHODS = ("paper", "default")
 PAPER_RADIO_MODEL = "cost231-hata-clamped"

@@ -40,14 +40,14 @@ from sar_core.grid import Cell
 from sar_core.link_quality import LinkQualityMap, link_quality_map
 from sar_core.radio_map import compute_radio_map
 from sar_core.reference_paths import min_outage_path, shortest_path
-from sar_core.scenario import load_scenario
+from sar_core.scenario import PAPER_SCENARIOS, load_scenario
 from sar_core.world import World
 from sar_search.notification import place_target
 from sar_search.plan import SearchPlan, SensorConfig, UavSpec, plan_search, seen_columns
 from sar_search.search_config import SearchConfig
 from sar_search.search_mission import SearchMission, UavState
 
-from sar_tools.bench_paper import PAPER_SCENARIOS, seed_world
+from sar_tools.bench_paper import seed_world
 
 METHODS = ("aware", "blind")
 TEAMS = (1, 2, 3)

@@ -20,8 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from sar_core.errors import ConfigError
-
-from sar_tools import bench_paper, bench_perf, bench_report
+from sar_core.scenario import PAPER_SCENARIOS
 
 QUICK_FLIGHTS = 10
 QUICK_SEEDS = 1
@@ -62,7 +61,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                        help="write the table between the bench-paper markers of this README")
     paper.add_argument("--png-dir", metavar="DIR",
                        help="write bench-paper-bars.png and bench-paper-paths.png here")
-    paper.add_argument("--scenarios", default=",".join(bench_paper.PAPER_SCENARIOS), metavar="A,B,C",
+    paper.add_argument("--scenarios", default=",".join(PAPER_SCENARIOS), metavar="A,B,C",
                        help="comma-separated scenarios (default: the three paper scenarios)")
     paper.add_argument("--jobs", type=int, default=os.cpu_count() or 1, metavar="J",
                        help="worker processes, one (scenario, seed) each at a time (default: the core count)")
@@ -79,7 +78,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
         ),
     )
     search.add_argument("--seeds", type=int, default=2, metavar="K", help="seeds 0..K-1 (default 2)")
-    search.add_argument("--scenarios", default=",".join(bench_paper.PAPER_SCENARIOS), metavar="A,B,C",
+    search.add_argument("--scenarios", default=",".join(PAPER_SCENARIOS), metavar="A,B,C",
                         help="comma-separated scenarios (default: the three paper scenarios)")
     search.add_argument("--jobs", type=int, default=os.cpu_count() or 1, metavar="J",
                         help="worker processes, one (scenario, seed) each at a time "
@@ -103,6 +102,9 @@ def _progress(total: int) -> Any:
 
 
 def run_paper(args: argparse.Namespace) -> int:
+    # The benchmark modules are imported by their commands only: every sar-uav command builds
+    # this command's parser, and they load every agent.
+    from sar_tools import bench_paper, bench_report
     from sar_tools.cli import UserError
 
     flights = args.flights if args.flights is not None else (QUICK_FLIGHTS if args.quick else 100)
@@ -157,7 +159,7 @@ def _shown_arguments(args: argparse.Namespace) -> list[str]:
     shown = []
     for flag in ("flights", "seeds", "scenarios"):
         value = getattr(args, flag)
-        if value is not None and not (flag == "scenarios" and value == ",".join(bench_paper.PAPER_SCENARIOS)):
+        if value is not None and not (flag == "scenarios" and value == ",".join(PAPER_SCENARIOS)):
             shown.append(f"--{flag} {shlex.quote(str(value))}")
     if args.quick:
         shown.append("--quick")
@@ -175,7 +177,7 @@ def run_search(args: argparse.Namespace) -> int:
     wall_s = time.perf_counter() - t0
     rows = bench_search.summarize(runs)
     shown = [f"--seeds {args.seeds}"]
-    if args.scenarios != ",".join(bench_paper.PAPER_SCENARIOS):
+    if args.scenarios != ",".join(PAPER_SCENARIOS):
         shown.append(f"--scenarios {shlex.quote(args.scenarios)}")
     print(bench_search.markdown_table(rows, " ".join(["sar-uav bench search", *shown])), end="")
     print("\n".join(bench_search.targets(rows)))
@@ -189,6 +191,8 @@ def run_search(args: argparse.Namespace) -> int:
 
 
 def run_perf(args: argparse.Namespace) -> int:
+    from sar_tools import bench_perf
+
     figures = bench_perf.measure(with_mission=not args.no_mission)
     if args.json:
         print(json.dumps(figures, indent=1))

@@ -32,15 +32,9 @@ from sar_core.qtable_store import (
 )
 from sar_core.radio_map import RadioConfig, compute_radio_map
 from sar_core.reachability import sample_destinations
-from sar_core.scenario import Scenario, list_scenarios, load_scenario
+from sar_core.scenario import PAPER_SCENARIOS, Scenario, list_scenarios, load_scenario
 from sar_core.world import build_world, world_hash
-from sar_coverage.coverage_agent import CoverageAgent, CoverageConfig
-from sar_coverage.radio_map_estimate import PREFIX as ESTIMATE_PREFIX
-from sar_coverage.radio_map_estimate import RadioEstimateConfig
-from sar_planner.goal_planner import store_config
-from sar_planner.strategic_agent import StrategicAgent, StrategicConfig
 
-PAPER_SCENARIOS = ("900mhz-5pct", "1800mhz-15pct", "2100mhz-30pct")
 AGENTS = ("strategic", "coverage", "both")
 C = TypeVar("C")
 
@@ -123,6 +117,11 @@ def _save(store: QTableStore, kind: str, key: str, table: np.ndarray, world: str
 
 def train_strategic(scenario: Scenario, world: Any, digest: str, store: QTableStore,
                     args: argparse.Namespace) -> dict[str, Any]:
+    # The agents are imported by the training calls only: every sar-uav command builds this
+    # command's parser, and a mission never trains here.
+    from sar_planner.goal_planner import store_config
+    from sar_planner.strategic_agent import StrategicAgent, StrategicConfig
+
     config = agent_config(scenario, StrategicConfig, StrategicConfig.PREFIX, args.paper)
     agent = StrategicAgent.from_world(world, config)
     goals = sample_destinations(world, args.destinations, np.random.default_rng(args.seed), distinct=True)
@@ -149,6 +148,10 @@ def train_strategic(scenario: Scenario, world: Any, digest: str, store: QTableSt
 
 def train_coverage(scenario: Scenario, world: Any, digest: str, store: QTableStore,
                    args: argparse.Namespace) -> list[dict[str, Any]]:
+    from sar_coverage.coverage_agent import CoverageAgent, CoverageConfig
+    from sar_coverage.radio_map_estimate import PREFIX as ESTIMATE_PREFIX
+    from sar_coverage.radio_map_estimate import RadioEstimateConfig
+
     config = agent_config(scenario, CoverageConfig, CoverageConfig.PREFIX, args.paper)
     estimate = scenario.section(RadioEstimateConfig, ESTIMATE_PREFIX)
     radio = scenario.section(RadioConfig, "radio.")
