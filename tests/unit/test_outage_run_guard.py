@@ -23,6 +23,7 @@ from sar_arbiter.outage_run_guard import (
     run_limit_units,
 )
 from sar_arbiter.steps_to_goal import moves_to_goal
+from sar_core.actions import action_deltas
 from sar_core.errors import ConfigError
 from sar_core.grid import Grid
 from sar_core.link_failsafe import LinkLossConfig, outage_runs_s
@@ -114,27 +115,29 @@ def test_no_guard_in_paper_mode_or_when_switched_off() -> None:
 
 # --- the distance field ----------------------------------------------------------------------
 
-def brute_force_safe_moves(occupied: np.ndarray, outage: np.ndarray, start, goal, limit: int) -> int:
+def brute_force_safe_moves(occupied: np.ndarray, outage: np.ndarray, start, goal, limit: int,
+                           units: list[int]) -> int:
     """Forward BFS over (cell, run) in plain Python: fewest moves with every run <= limit (-1: none)."""
-    deltas = [(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)]
+    deltas = [tuple(int(v) for v in d) for d in action_deltas(6)]
     seen = {(tuple(start), 0)}
     queue = deque([(tuple(start), 0, 0)])
     while queue:
         cell, run, moves = queue.popleft()
         if cell == tuple(goal):
             return moves
-        for d in deltas:
+        for d, u in zip(deltas, units, strict=True):
             nxt = tuple(c + e for c, e in zip(cell, d, strict=True))
             if not all(0 <= c < n for c, n in zip(nxt, occupied.shape, strict=True)) or occupied[nxt]:
                 continue
-            r = run + 1 if outage[nxt] else 0
+            r = run + u if outage[nxt] else 0
             if r <= limit and (nxt, r) not in seen:
                 seen.add((nxt, r))
                 queue.append((nxt, r, moves + 1))
     return -1
 
 
-def test_safe_moves_match_a_brute_force_search_on_random_grids() -> None:
+@pytest.mark.parametrize("units", [[1] * 6, [1, 1, 1, 1, 3, 3]], ids=["uniform", "slow-vertical"])
+def test_safe_moves_match_a_brute_force_search_on_random_grids(units: list[int]) -> None:
     rng = np.random.default_rng(13)
     for _ in range(30):
         shape = tuple(int(n) for n in rng.integers(2, 6, size=3))
@@ -144,10 +147,10 @@ def test_safe_moves_match_a_brute_force_search_on_random_grids() -> None:
         if len(free) < 2:
             continue
         start, goal = (tuple(int(v) for v in free[i]) for i in rng.choice(len(free), 2, replace=False))
-        limit = int(rng.integers(0, 4))
-        guard = OutageRunGuard(occupied, outage, 6, np.ones(6, dtype=np.int64), limit)
+        limit = int(rng.integers(0, 5))
+        guard = OutageRunGuard(occupied, outage, 6, np.array(units), limit)
         plan = guard.plan(goal, moves_to_goal(occupied, goal))
-        expected = brute_force_safe_moves(occupied, outage, start, goal, limit)
+        expected = brute_force_safe_moves(occupied, outage, start, goal, limit, units)
         assert plan.safe_from(guard.flat(start), 0) == expected
 
 

@@ -18,9 +18,10 @@ State and distances
     longest run whose flight time stays within ``sim.link_loss_timeout_s`` minus
     ``arbiter.outage_run_margin_s`` (7 units = 4.67 s at the defaults). ``D[cell, r]`` is the
     fewest moves from (cell, r) to the goal on which no run exceeds L (one backward BFS over
-    the (cell, r) states, as ``sar_core.longest_outage_path`` searches forwards), ``d[cell]``
-    the fewest moves without that constraint (``steps_to_goal``) and
-    ``P = D - d >= 0`` the moves the run limit costs from that state.
+    the (cell, r) states, as ``sar_core.longest_outage_path`` searches forwards; a covered
+    cell has one state, r = 0, so the field holds L + 1 entries only for the outage cells:
+    ``state_slots``), ``d[cell]`` the fewest moves without that constraint
+    (``steps_to_goal``) and ``P = D - d >= 0`` the moves the run limit costs from that state.
 
 The rule (``RunPlan.check``, after ``decide`` and the obstacle guard)
     While the flight has a safe plan, ``decide`` gets ``D`` of every next state as its
@@ -116,48 +117,57 @@ def flight_guard(
     return OutageRunGuard(occupied, outage, connectivity, move_units(connectivity, link_loss.motion), limit)
 
 
+def state_slots(blocked: npt.NDArray[np.bool_], outage: npt.NDArray[np.bool_], limit: int
+                ) -> tuple[npt.NDArray[np.int64], int]:
+    """First slot of every cell's (cell, r) states [S] (-1: solid) and the number of slots.
+
+    A covered cell has one state (r = 0: a covered cell ends every run), a cell in outage
+    ``limit + 1`` (r = 0 .. limit), so the field costs L + 1 entries only where the link is out:
+    on a 25 km^2 grid with 15 % outage, 2.1 instead of 8 entries per cell at L = 7.
+    """
+    slots = np.where(blocked, 0, np.where(outage, limit + 1, 1)).astype(np.int64)
+    base = np.cumsum(slots) - slots
+    return np.where(blocked, -1, base), int(slots.sum())
+
+
 @numba.njit(cache=True)
-def _safe_moves(next_state, off_grid, blocked, outage, units, opposite, goal, limit):
-    """D[s * (limit + 1) + r]: fewest moves from (s, r) to ``goal`` with every run <= limit (-1: none).
+def _safe_moves(next_state, off_grid, blocked, outage, units, opposite, goal, limit, base, queue):
+    """D[base[s] + r]: fewest moves from (s, r) to ``goal`` with every run <= limit (-1: none).
 
     Backward BFS: every move is one move, so the first visit of a state is its distance. The
     predecessors of (n, r2) are the states (s, r) with a move s -> n: with n in outage
-    r = r2 - units of that move, with n covered r2 = 0 and any r.
+    r = r2 - units of that move, with n covered r2 = 0 and any r; in a covered s only r = 0.
     """
     n_states, n_actions = next_state.shape
     width = limit + 1
-    moves = np.full(n_states * width, -1, dtype=np.int32)
-    queue = np.empty(n_states * width, dtype=np.int64)
+    moves = np.full(queue.size, -1, dtype=np.int32)
     head, tail = 0, 0
-    for r in range(width):
-        if r == 0 or outage[goal]:
-            moves[goal * width + r] = 0
-            queue[tail] = goal * width + r
-            tail += 1
+    for r in range(width if outage[goal] else 1):
+        moves[base[goal] + r] = 0
+        queue[tail] = goal * width + r
+        tail += 1
     while head < tail:
-        state = queue[head]
+        packed = queue[head]
         head += 1
-        n = state // width
-        r2 = state - n * width
-        if not outage[n] and r2 != 0:
-            continue
+        n = packed // width
+        r2 = packed - n * width
+        d = moves[base[n] + r2] + 1
         for b in range(n_actions):
             if off_grid[n, b]:
                 continue
             s = next_state[n, b]
             if blocked[s] or s == goal:
                 continue
-            u = units[opposite[b]]   # the move s -> n is the opposite of n -> s
             if outage[n]:
-                r = r2 - u
-                if r < 0:
+                r = r2 - units[opposite[b]]   # the move s -> n is the opposite of n -> s
+                if r < 0 or (r > 0 and not outage[s]):
                     continue
                 first, last = r, r
             else:
-                first, last = 0, limit
+                first, last = 0, (limit if outage[s] else 0)
             for r in range(first, last + 1):
-                if moves[s * width + r] < 0:
-                    moves[s * width + r] = moves[state] + 1
+                if moves[base[s] + r] < 0:
+                    moves[base[s] + r] = d
                     queue[tail] = s * width + r
                     tail += 1
     return moves
@@ -237,11 +247,15 @@ class OutageRunGuard:
     def plan(self, goal_cell: Cell, plain_moves: npt.NDArray[np.float64]) -> RunPlan:
         """The rule for a flight to ``goal_cell``; ``plain_moves`` = ``steps_to_goal.moves_to_goal`` of it."""
         goal = self.flat(goal_cell)
+        base, n_slots = state_slots(self.blocked, self.outage, self.limit)
+        # The BFS queue holds s * (L + 1) + r, one entry per slot: int32 while that fits (half the memory).
+        packed = self.next_state.shape[0] * (self.limit + 1)
+        queue = np.empty(n_slots, dtype=np.int32 if packed < 2**31 else np.int64)
         safe = _safe_moves(self.next_state, self.off_grid, self.blocked, self.outage, self.units,
-                           self.opposite, goal, self.limit)
+                           self.opposite, goal, self.limit, base, queue)
         escape = _escape_moves(self.next_state, self.off_grid, self.blocked, self.outage, goal)
         plain = np.asarray(plain_moves, dtype=np.float64)
-        return RunPlan(self, safe.reshape(-1, self.limit + 1), escape, plain)
+        return RunPlan(self, safe, base, escape, plain)
 
 
 @dataclass
@@ -249,16 +263,19 @@ class RunPlan:
     """The guard's distance fields for one goal, and whether it leads the flight (see the module)."""
 
     guard: OutageRunGuard
-    safe_moves: npt.NDArray[np.int32]     # D [S, L + 1], -1 = no safe plan
+    safe_moves: npt.NDArray[np.int32]     # D by slot (``state_slots``), -1 = no safe plan
+    slot_base: npt.NDArray[np.int64]      # [S] first slot of each cell, -1 = solid
     escape_moves: npt.NDArray[np.int32]   # [S] moves to a covered cell or the goal
     plain_moves: npt.NDArray[np.float64]  # d [S], inf = cut off
     leading: bool = False                 # the agents' plan ran into the limit: only safe-plan moves
 
     def safe_from(self, state: int, run_units: int) -> int:
         """D of (state, run): fewest moves to the goal with every run within the limit (-1: none)."""
-        if run_units > self.guard.limit:
+        base = int(self.slot_base[state])
+        if run_units > self.guard.limit or base < 0:
             return UNREACHED
-        return int(self.safe_moves[state, run_units])
+        # A covered cell ends every run: its one state is r = 0.
+        return int(self.safe_moves[base + (run_units if self.guard.outage[state] else 0)])
 
     def distance_to_go(
         self, state: int, run_units: int, blocked: npt.NDArray[np.bool_]
