@@ -27,7 +27,8 @@ import rclpy
 from sar_core.errors import ConfigError
 from sar_core.goal_validation import goal_cell as validated_goal_cell
 from sar_core.grid import Grid, GridConfig
-from sar_core.radio_map import RadioConfig, compute_radio_map
+from sar_core.radio_map import RadioConfig
+from sar_core.radio_map_cache import cached_radio_map
 from sar_core.reachability import reachable_mask
 from sar_core.scenario import list_scenarios, load_scenario
 from sar_core.world import build_world
@@ -266,7 +267,9 @@ def run(args: argparse.Namespace) -> int:
             recording = recorder.stop()
         outcome, error = INTERRUPTED, "stopped twice"
 
-    radio_map = compute_radio_map(world, scenario.section(RadioConfig, "radio."))
+    # The machine's cache, which the nodes filled: computing it again cost the runner the LoS
+    # kernels (numba's start and the ray walks) after every flight.
+    radio_map = cached_radio_map(world, scenario.section(RadioConfig, "radio.")).radio_map
     steps = flown_steps(mission.trace, statuses.get(ARBITER_NODE, {}))
     if ground is not None:
         # The link samples of an outage never reached the ground; the arbiter's final status did.
