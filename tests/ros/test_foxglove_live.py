@@ -79,8 +79,13 @@ async def watch(port: int, process: subprocess.Popen[str]) -> tuple[Channels, li
                         schema = Schema(id=channel["id"], name=channel["schemaName"],
                                         encoding=channel["schemaEncoding"], data=channel["schema"].encode())
                         decoders[channel["id"]] = factory.decoder_for(channel["encoding"], schema)
-                    await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
-                        {"id": c["id"], "channelId": c["id"]} for c in message["channels"]]}))
+                    try:
+                        await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                            {"id": c["id"], "channelId": c["id"]} for c in message["channels"]]}))
+                    except websockets.ConnectionClosed:
+                        # An advertise read after the server went away at the mission's end (a
+                        # loaded run: "connection reset by peer" on this send): nothing more comes.
+                        break
                 continue
             opcode, subscription, _ = FRAME_HEADER.unpack_from(frame)
             if opcode == MESSAGE_DATA:
