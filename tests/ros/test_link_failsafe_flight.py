@@ -4,7 +4,10 @@ The base station's power drops by 200 dB (``sim.bs_power_drop_db``), so every li
 below the SNR threshold from take-off on. With ``sim.link_loss_timeout_s`` 1 s the simulator's
 failsafe triggers after 1 s of flight time (about 1.5 moves), engages ``rtl``, says so on
 ``status``; the arbiter ends the flight as ``failsafe``; the report carries the event, the
-action, the longest outage and the outcome. One short flight at speed factor 20.
+action, the longest outage and the outcome. One short flight at speed factor 1 (``SPEED_FACTOR``):
+the UAV enters its first cell 0.33 s of flight before the failsafe, and the arbiter must see that
+pose in time to count the step; at speed factor 20 that left it 17 ms of wall time, which a loaded
+machine missed (0 measured steps).
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from helpers.small_scenario import write_small_scenario
 SCENARIO = "1800mhz-15pct"
 TIMEOUT_S = 1.0
 MISSION_TIMEOUT_S = 60.0
+SPEED_FACTOR = 1.0
 
 
 def test_an_outage_longer_than_the_timeout_triggers_the_failsafe_and_the_report_says_so(
@@ -36,7 +40,7 @@ def test_an_outage_longer_than_the_timeout_triggers_the_failsafe_and_the_report_
     report_path = tmp_path / "r.json"
     result = subprocess.run(
         [sys.executable, "-m", "sar_tools.cli", "mission", "--scenario", str(path),
-         "--namespace", f"/failsafe_{os.getpid()}", "--speed-factor", "20",
+         "--namespace", f"/failsafe_{os.getpid()}", "--speed-factor", str(SPEED_FACTOR),
          "--json", str(report_path), "--timeout-s", str(MISSION_TIMEOUT_S)],
         capture_output=True, text=True, timeout=MISSION_TIMEOUT_S + 60,
     )

@@ -113,6 +113,17 @@ class SearchPlannerNode(Node):
                            for ns in namespaces]
         self._plan_pubs = [self.create_publisher(Path, f"{ns}/{PLAN_TOPIC}", LATCHED_QOS)
                            for ns in namespaces]
+        # A pose heard from each UAV before the plan: goals are reliable and matched early, poses
+        # are best effort, and a loaded run whose pose subscription matched late began a track
+        # several cells after take-off (the coverage and distance then miss the first moves).
+        self._pose_heard = [False] * len(namespaces)
+        # Each UAV's simulator keeps its own sim time (only /uav1's is /clock), so a UAV started a
+        # moment later stamps its poses behind the planner's clock: its first moves fell before
+        # the search's start and were not counted (its track began cells after take-off). At the
+        # start each UAV's stamps are mapped onto the planner's clock by the offset of its newest
+        # pose; on one clock (a real team on GPS time) the offset is under a pose period.
+        self._newest_stamp_ns: list[int | None] = [None] * len(namespaces)
+        self._stamp_offset_ns = [0] * len(namespaces)
         for u, ns in enumerate(namespaces):
             self.create_subscription(PoseStamped, f"{ns}/{topics.POSE}", lambda m, u=u: self._on_pose(u, m),
                                      SENSOR_QOS)
@@ -163,9 +174,12 @@ class SearchPlannerNode(Node):
         self._publish_status()
 
     def _on_pose(self, u: int, msg: PoseStamped) -> None:
+        self._pose_heard[u] = True
         try:
             position = position_of(msg)
-            detected = self.mission.pose(u, stamp_to_ns(msg.header.stamp), position, time.monotonic())
+            stamp_ns = stamp_to_ns(msg.header.stamp)
+            self._newest_stamp_ns[u] = stamp_ns
+            detected = self.mission.pose(u, stamp_ns + self._stamp_offset_ns[u], position, time.monotonic())
         except ConfigError as error:
             self.get_logger().warning(f"ignored a bad pose of UAV {u + 1}: {error}",
                                       throttle_duration_sec=5.0)
@@ -183,7 +197,8 @@ class SearchPlannerNode(Node):
             sample = decode_link(msg)
         except ConfigError:
             return   # the arbiter counts bad samples; an outage is counted from measured ones only
-        if self.mission.link(u, sample.stamp_ns, sample.quality_db(self._link_quantity)):
+        stamp_ns = sample.stamp_ns + self._stamp_offset_ns[u]
+        if self.mission.link(u, stamp_ns, sample.quality_db(self._link_quantity)):
             assert self.mission.target is not None
             self._notify(self.mission.target)
 
@@ -231,13 +246,14 @@ class SearchPlannerNode(Node):
     def _plan_if_ready(self) -> None:
         """Once every UAV's goal has its subscriber, plan on the worker thread (seconds on a
         square kilometre), so that the executor keeps taking poses and statuses meanwhile."""
-        unmatched = [ns for ns, pub in zip(self.config.namespace_list, self._goal_pubs, strict=True)
-                     if pub.get_subscription_count() < 1]
-        if unmatched:
+        lacking = [f"{ns} goal subscriber (arbiter)" if pub.get_subscription_count() < 1 else f"{ns} pose"
+                   for ns, pub, heard in zip(self.config.namespace_list, self._goal_pubs, self._pose_heard,
+                                             strict=True)
+                   if pub.get_subscription_count() < 1 or not heard]
+        if lacking:
             if time.monotonic() - self._started_wall_s > self.config.start_timeout_s:
                 self.state = FAILED
-                self.reason = f"no goal subscriber (arbiter) after {self.config.start_timeout_s:g} s: " \
-                              f"{', '.join(unmatched)}"
+                self.reason = f"no {', no '.join(lacking)} after {self.config.start_timeout_s:g} s"
                 self.get_logger().error(self.reason)
             return
         assert self.area is not None
@@ -269,7 +285,9 @@ class SearchPlannerNode(Node):
             self.get_logger().error(self.reason)
             return
         self.mission.target = TargetWatch(target)
-        goals = self.mission.start(plan, self.get_clock().now().nanoseconds)
+        now_ns = self.get_clock().now().nanoseconds
+        self._stamp_offset_ns = [0 if newest is None else now_ns - newest for newest in self._newest_stamp_ns]
+        goals = self.mission.start(plan, now_ns)
         self.state = SEARCHING
         self.get_logger().info(
             f"plan in {time.monotonic() - self._planning_started_s:.2f} s: {self.mission.searchable_cells} "
