@@ -57,8 +57,9 @@
     sim:
       max_climb_mps: 15.0     # the paper's vehicle: 15 m/s in every direction (Table I), so no move
       max_descent_mps: 15.0   # is slowed and the move costs are the move lengths (docs/world.md)
-# The simulator alone (the agents declare no sim.link_loss_*): this single-site SNR scenario counts
-# the link-loss failsafe (status, report, bench) but does not fly it, like the paper's three; with
+# The simulator alone (sim.link_loss_action is its own; the arbiter reads only the timeout): this
+# single-site SNR scenario counts the link-loss failsafe (status, report, bench) but does not fly
+# it, like the paper's three; with
 # rtl (the default) a 5 s outage would end the flight (issue 13; docs/radio.md, the failsafe).
 /**/uav_sim:
   ros__parameters:

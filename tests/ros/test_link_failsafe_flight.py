@@ -32,7 +32,9 @@ def test_an_outage_longer_than_the_timeout_triggers_the_failsafe_and_the_report_
 ) -> None:
     path = write_small_scenario(SCENARIO, tmp_path / "cut.yaml")
     document = yaml.safe_load(path.read_text())
-    # For the simulator only: the agents declare none of these sim.* keys and would refuse them.
+    # For the simulator only: the agents and the arbiter do not declare bs_power_drop_db or the
+    # action. The arbiter reads sim.link_loss_timeout_s too (5 s here): with the whole map in
+    # outage its outage-run guard has no run-safe path either way and stays out of the flight.
     document["/**/uav_sim"] = {"ros__parameters": {"sim": {
         "bs_power_drop_db": 200.0, "link_loss_timeout_s": TIMEOUT_S, "link_loss_action": "rtl",
     }}}
