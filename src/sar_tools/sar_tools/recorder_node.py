@@ -25,6 +25,7 @@ view), and nothing else of the flight is touched.
 from __future__ import annotations
 
 import importlib
+import signal
 import time
 from pathlib import Path
 from typing import Any
@@ -34,6 +35,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 
 from sar_tools.bag_writer import BagWriter, EndpointQos, RecordingError, known_type
@@ -135,6 +137,7 @@ class RecorderNode(Node):
         if live_port >= 0:
             self.live = LiveServer(live_host, live_port)
             self.get_logger().info(f"{LIVE_VIEW} ws://{live_host}:{self.live.port}")
+        self.taken = 0   # messages taken so far: the drain at the stop watches it
         self._skipped: set[str] = set()
         self._tapped: dict[str, Any] = {}
         self._discovery = self.create_timer(self.discovery_period_s, self._discover)
@@ -187,6 +190,7 @@ class RecorderNode(Node):
 
     def _callback(self, topic: str) -> Any:
         def on_message(data: bytes, info: dict[str, int]) -> None:
+            self.taken += 1
             # When DDS received it (as rosbag2 records), not when this callback ran: a busy
             # recorder takes messages late, and in turn by topic.
             received_ns = info.get("received_timestamp") or time.time_ns()
@@ -229,16 +233,42 @@ def _describe(text: str) -> ParameterDescriptor:
     return ParameterDescriptor(description=text, read_only=True)
 
 
+DRAIN_DEADLINE_S = 3.0
+DRAIN_IDLE_S = 0.05
+
+
+def drain(executor: SingleThreadedExecutor, node: RecorderNode, deadline_s: float = DRAIN_DEADLINE_S) -> None:
+    """Take what is still queued for the subscriptions before the bag is closed.
+
+    The mission stops the nodes first and the recorder last, so by the stop every message of the
+    flight has been sent; a recorder that lags (a loaded machine) still had the end of the flight
+    in its readers' queues and closed without it (the bag lacked the last cell, the live view the
+    final path). Ends when a spin takes nothing, or at the deadline."""
+    end_s = time.monotonic() + deadline_s
+    while time.monotonic() < end_s and not node.done:
+        before = node.taken
+        executor.spin_once(timeout_sec=DRAIN_IDLE_S)
+        if node.taken == before:
+            return
+
+
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
+    # SIGINT and SIGTERM only ask for the stop: rclpy's own handler would shut the context down at
+    # once, and the messages still queued could no longer be taken (drain).
+    stop: list[int] = []
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, _frame: stop.append(signum))
     node: RecorderNode | None = None
     failure: Exception | None = None
     try:
         node = RecorderNode()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        while rclpy.ok() and not node.done:
+        while rclpy.ok() and not node.done and not stop:
             executor.spin_once(timeout_sec=0.1)
+        if stop and rclpy.ok():
+            drain(executor, node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (RecordingError, OSError) as error:
