@@ -25,7 +25,6 @@ view), and nothing else of the flight is touched.
 from __future__ import annotations
 
 import importlib
-import signal
 import time
 from pathlib import Path
 from typing import Any
@@ -37,6 +36,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.topic_endpoint_info import TopicEndpointInfo
+from sar_ros.node_main import StopRequested, StopSignals
 
 from sar_tools.bag_writer import BagWriter, EndpointQos, RecordingError, known_type
 from sar_tools.foxglove_defaults import LOOPBACK
@@ -253,23 +253,23 @@ def drain(executor: SingleThreadedExecutor, node: RecorderNode, deadline_s: floa
 
 
 def main(args: list[str] | None = None) -> int:
-    # SIGINT and SIGTERM only ask for the stop: rclpy's own handler would shut the context down at
-    # once, and the messages still queued could no longer be taken (drain).
-    stop: list[int] = []
+    # SIGINT and SIGTERM only ask for the stop (the nodes' own StopSignals): rclpy's handler would
+    # shut the context down at once, and the messages still queued could no longer be taken (drain).
+    stop = StopSignals()
+    stop.install()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda signum, _frame: stop.append(signum))
     node: RecorderNode | None = None
     failure: Exception | None = None
     try:
         node = RecorderNode()
+        stop.building = False
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        while rclpy.ok() and not node.done and not stop:
+        while rclpy.ok() and not node.done and stop.requested is None:
             executor.spin_once(timeout_sec=0.1)
-        if stop and rclpy.ok():
+        if stop.requested is not None and rclpy.ok():
             drain(executor, node)
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except (StopRequested, ExternalShutdownException):
         pass
     except (RecordingError, OSError) as error:
         failure = error
