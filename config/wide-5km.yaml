@@ -1,5 +1,8 @@
 # Scenario wide-5km: the 2100 MHz / 30 % settings of 2100mhz-30pct on a 5 km x 5 km region
 # (500 x 500 x 10 = 2.5 M cells of 10 m): the scaling case of issue 11 (docs/learning.md, "Scale").
+# One mast at the centre: the take-off corner is 3.5 km away and in outage, so through the
+# default ground link the operator hears nothing of a flight from there (not even its end):
+# fly it with `sar-uav mission --scenario wide-5km --no-ground-link`.
 # ROS 2 parameter file for every node (/**). Load it with `sar-uav ... --scenario wide-5km`
 # or `ros2 run <pkg> <exe> --ros-args --params-file config/wide-5km.yaml`.
 # Keys are documented (with units and accepted ranges) in docs/world.md and by the
