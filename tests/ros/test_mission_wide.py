@@ -4,7 +4,8 @@ Issue 11 asks that the wide scenario fly end to end over DDS in CI, a shorter go
 the four node processes build (the first one) or map (the others) the 500 x 500 x 10 world,
 its radio map and transition table from this run's cache (tests/conftest.py: cold, as on a
 fresh machine), the strategic agent trains its corridor tables, the coverage agent starts its
-goal table, and the arbiter flies the UAV to a goal some 60 moves from take-off.
+goal table, and the arbiter flies the UAV to a goal some 60 moves from take-off, hearing the
+vehicle all along (no silence of its own making in the report).
 
 The mission runs as a user runs it, with ``--no-ground-link`` as the README's wide-5km command:
 the take-off corner is 3.5 km from the region's one mast, outside its coverage, so through
@@ -69,4 +70,8 @@ def test_the_wide_scenario_flies_to_a_goal_over_dds(tmp_path: Path) -> None:
     moves = {tuple(d) for d in action_deltas(6).tolist()}
     assert all(tuple(step) in moves for step in np.diff(flown, axis=0).tolist())
     assert report["band_violations"] == 0
+    # The arbiter heard the vehicle all along: neither its own start (the 25 km^2 markers and
+    # fields take seconds, before it can hear) nor the goal's distance fields (built on its
+    # worker thread) count as the vehicle's silence; both did before.
+    assert not [d for d in report["degraded"] if "vehicle silent" in d["reason"]], report["degraded"]
     assert "arrived        yes" in result.stdout

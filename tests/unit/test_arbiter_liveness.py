@@ -203,3 +203,13 @@ def test_arbiter_config_refuses_bad_timeouts(field: str, value: object) -> None:
 def test_arbiter_config_timeout_defaults() -> None:
     config = ArbiterConfig()
     assert (config.proposal_timeout_s, config.vehicle_timeout_s) == (0.5, 1.0)
+
+
+def test_the_vehicle_silence_counts_from_when_the_node_can_hear() -> None:
+    # A node whose constructor took 3 s (a 25 km^2 world's markers) starts its clock when ready.
+    watch = InputWatch(PROPOSAL_S, VEHICLE_S, 0.0)
+    assert watch.vehicle_silent(3.0)
+    watch.start_clock(3.0)
+    assert not watch.vehicle_silent(3.5) and watch.vehicle_silence_s(3.5) == 0.5
+    state = watch.state(4.5)
+    assert state.vehicle_silent and "vehicle silent for 1.5 s (no pose yet)" in state.reason

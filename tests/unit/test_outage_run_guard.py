@@ -236,15 +236,13 @@ def test_where_the_shortest_path_is_safe_the_guard_changes_nothing() -> None:
     assert fly(paper_guard(outage), True).record.cells == fly(None, True).record.cells
 
 
-def test_the_node_side_arbiter_flies_the_guarded_flight_and_follows_the_measured_run() -> None:
-    world, outage = strip_world(), strip_outage()
-    q = shortest_path_table(world.occupied, GOAL)
-    fa = FlightArbiter(world, 6, SAFE, MissionConfig(), THRESHOLD_DB, outage, LinkLossConfig.uniform())
-    fa.start(GOAL)
-    next_state, _ = cached_transitions(SHAPE, 6)
+def fly_node_side(fa: FlightArbiter, outage: np.ndarray) -> tuple[list, list]:
+    """The started flight of ``fa`` flown to its end on a perfect table, each step measured as
+    believed: (the cells, each decision's source)."""
+    q = shortest_path_table(fa.world.occupied, GOAL)
     cell, stamp, cells, sources = START, 0, [START], []
     while fa.tracker.outcome is Outcome.FLYING:
-        state = world.grid.flat_index(cell)
+        state = fa.world.grid.flat_index(cell)
         move = fa.choose(cell, q[state], q[state])
         fa.record(stamp, cell, move)
         fa.tracker.record_link(stamp, 0.0 if outage[cell] else 20.0)   # measured as believed
@@ -253,6 +251,14 @@ def test_the_node_side_arbiter_flies_the_guarded_flight_and_follows_the_measured
         cell = move.next_cell
         cells.append(cell)
         fa.tracker.observe(cell, stamp)
+    return cells, sources
+
+
+def test_the_node_side_arbiter_flies_the_guarded_flight_and_follows_the_measured_run() -> None:
+    world, outage = strip_world(), strip_outage()
+    fa = FlightArbiter(world, 6, SAFE, MissionConfig(), THRESHOLD_DB, outage, LinkLossConfig.uniform())
+    fa.start(GOAL)
+    cells, sources = fly_node_side(fa, outage)
     assert fa.tracker.outcome is Outcome.ARRIVED
     assert cells == fly(paper_guard(outage), True).record.cells
     assert Source.OUTAGE_GUARD in sources
@@ -265,6 +271,28 @@ def test_the_node_side_arbiter_flies_the_guarded_flight_and_follows_the_measured
     assert fa.run_units((6, 0, 0)) == 1
     fa.tracker.record_link(101, 0.0)
     assert fa.run_units((6, 0, 0)) == 2
+
+
+def test_goal_fields_built_aside_change_no_flight_and_start_the_same_flight() -> None:
+    # The node builds a goal's fields on a worker thread while the current flight goes on.
+    world, outage = strip_world(), strip_outage()
+    fa = FlightArbiter(world, 6, SAFE, MissionConfig(), THRESHOLD_DB, outage, LinkLossConfig.uniform())
+    fa.start(GOAL)
+    fa.tracker.record_decision(100, (4, 0, 0), 0, "agree")
+    fa.tracker.record_decision(101, (5, 0, 0), 0, "agree")
+    before = (fa.tracker.goal_cell, list(fa.tracker.steps), fa.run_state((6, 0, 0)))
+    other_goal = (11, 0, 0)
+    fields = fa.goal_fields(other_goal)
+    assert (fa.tracker.goal_cell, list(fa.tracker.steps), fa.run_state((6, 0, 0))) == before
+    assert fields.goal_cell == other_goal and fields.run_plan is not None
+    np.testing.assert_array_equal(fields.moves_to_goal, moves_to_goal(world.occupied, other_goal))
+
+    fa.start(GOAL, fa.goal_fields(GOAL))
+    aside = fly_node_side(fa, outage)
+    fa.start(GOAL)
+    assert fly_node_side(fa, outage) == aside and fa.tracker.outcome is Outcome.ARRIVED
+    with pytest.raises(ConfigError, match="fields"):
+        fa.start(GOAL, fields)
 
 
 def test_a_measured_outage_longer_than_the_flown_run_turns_the_node_side_arbiter_back() -> None:

@@ -14,7 +14,10 @@ Flow of one flight:
    is under way, ``last_refusal_reason`` says why) unless it is in the ``map`` frame, finite,
    inside the region, in a free cell and reachable from take-off. An accepted goal starts a
    flight from where the UAV is (also during a flight, also the same goal sent again) and is
-   republished on ``goal/current``, latched, for the agents.
+   republished on ``goal/current``, latched, for the agents. The flight's distance fields (exact
+   moves to the goal, the outage-run guard's plan) are built on a worker thread while the node
+   goes on hearing its inputs; the flight starts (``goal accepted`` in the log and ``status``)
+   when they are in, and no setpoint is sent meanwhile. A newer goal supersedes one being built.
 2. Each pose is checked for a crash (occupied cell) and arrival (goal cell).
 3. When the UAV is at its current setpoint (or has none yet), the pose is a decision point:
    the arbiter takes each agent's proposal for the state the UAV is in (the cell of this
@@ -56,6 +59,7 @@ from __future__ import annotations
 import json
 import math
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -64,6 +68,7 @@ from nav_msgs.msg import Path
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.timer import Timer
 from sar_core.errors import ConfigError
 from sar_core.goal_validation import goal_cell
 from sar_core.grid import Cell
@@ -94,7 +99,7 @@ from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
 from sar_arbiter.decision import ArbiterConfig
-from sar_arbiter.flight_arbiter import FlightArbiter
+from sar_arbiter.flight_arbiter import FlightArbiter, GoalFields
 from sar_arbiter.liveness import AGENTS, COVERAGE, STRATEGIC, DecisionMode, InputsState, InputWatch
 from sar_arbiter.markers import world_markers
 from sar_arbiter.mission_tracker import MissionConfig, Outcome
@@ -114,6 +119,10 @@ COVERAGE_TRAINING_STATE = "training"
 VEHICLE_STATUS_QOS = QoSProfile(
     depth=256, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
 )
+
+# While a goal's distance fields are built, the executor looks for them this often: the flight
+# starts at most this late after they are in.
+FIELDS_POLL_S = 0.01
 
 # The input deadlines are checked this many times per (shortest) deadline: a silence is noticed
 # at most a fifth of a deadline late.
@@ -168,6 +177,13 @@ class ArbiterNode(Node):
         arbiter = self.params.get(ArbiterConfig)
         self._watch = InputWatch(arbiter.proposal_timeout_s, arbiter.vehicle_timeout_s, time.monotonic())
         self._inputs = InputsState(DecisionMode.COMBINED, "", False, ())
+        # A goal's distance fields are built on this worker (seconds of wall time at 25 km^2 under
+        # load), so that the executor goes on hearing poses, links and statuses meanwhile; a timer
+        # watches for the result on the executor, which starts the flight (a guard condition would
+        # wake it at once, but rclpy's EventsExecutor does not support them).
+        self._goal_worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="arbiter-goal")
+        self._pending_goal: tuple[Cell, Future[GoalFields]] | None = None
+        self._fields_timer: Timer | None = None
 
         self._setpoint_pub = self.create_publisher(PoseStamped, topics.SETPOINT, COMMAND_QOS)
         self._decision_pub = self.create_publisher(String, topics.DECISION, COMMAND_QOS)
@@ -194,6 +210,9 @@ class ArbiterNode(Node):
             self._check_period_s(arbiter), self._check_inputs, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
         self._clock_restart = on_clock_restart(self, self._on_clock_restart)
+        # Silence counts from when the node can hear: building the world's markers and fields
+        # above took seconds at 25 km^2, and no pose could arrive meanwhile.
+        self._watch.start_clock(time.monotonic())
         self._publish_status()
         self.get_logger().info(f"ready: mode {self.params.get(ArbiterConfig).mode}, world {self.world.shape}")
 
@@ -224,16 +243,47 @@ class ArbiterNode(Node):
             self._publish_status()
             return
         self.state_override = ""
-        # The agents start their tables first: the flight's distance fields (about 1 s at
-        # 25 km^2) are built meanwhile, and no proposal is read before this callback returns.
+        # The agents start their tables first, and the flight's distance fields (0.5 s of CPU at
+        # 25 km^2) are built meanwhile on the worker; until they are in (``_on_goal_fields``) no
+        # decision is taken, and the proposals for the new goal are kept from now on.
         self._goal_pub.publish(msg)
-        self.flight.start(cell)
+        self._book.start_flight(cell)
+        self._decision_point = None
+        if self._pending_goal is not None:
+            self._pending_goal[1].cancel()     # superseded: not built if not started yet
+        self._pending_goal = (cell, self._goal_worker.submit(self.flight.goal_fields, cell))
+        if self._fields_timer is None:
+            self._fields_timer = self.create_timer(
+                FIELDS_POLL_S, self._on_goal_fields, clock=Clock(clock_type=ClockType.STEADY_TIME)
+            )
+
+    def _on_goal_fields(self) -> None:
+        """Timer while a goal's fields are built: once they are in, its flight starts."""
+        pending = self._pending_goal
+        if pending is not None and not pending[1].done():
+            return
+        if self._fields_timer is not None:
+            self.destroy_timer(self._fields_timer)
+            self._fields_timer = None
+        if pending is None:
+            return
+        cell, future = pending
+        self._pending_goal = None
+        try:
+            fields = future.result()
+        except ConfigError as error:
+            self.refused_goals += 1
+            self.last_refusal = f"goal cell {list(cell)}: {error}"
+            self.state_override = "refused"
+            self.get_logger().error(f"goal refused: {self.last_refusal}")
+            self._publish_status()
+            return
+        self.flight.start(cell, fields)
         self._watch.start_flight()
         # The first move of a flight is decided from wherever the UAV is.
         self._setpoint_cell = None
         self._flown_poses = []
         self._decision_point = None
-        self._book.start_flight(cell)
         self.get_logger().info(f"goal accepted: cell {list(cell)}")
         self._publish_status()
 
@@ -261,8 +311,8 @@ class ArbiterNode(Node):
         cell = grid.cell_of(position)
         self._book.pose(stamp_ns, cell)
         self._watch.pose(stamp_ns, now_s)
-        if self.tracker.outcome is not Outcome.FLYING:
-            return
+        if self._pending_goal is not None or self.tracker.outcome is not Outcome.FLYING:
+            return      # a new goal's fields are being built: no flight is decided meanwhile
         if self.tracker.observe(cell, stamp_ns).final:
             self._end_flight()
             return
@@ -380,7 +430,7 @@ class ArbiterNode(Node):
     def _decide_if_ready(self) -> None:
         """Decide the decision point if the proposals for its state are in (or may be done without)."""
         point = self._decision_point
-        if point is None or self.tracker.outcome is not Outcome.FLYING:
+        if point is None or self._pending_goal is not None or self.tracker.outcome is not Outcome.FLYING:
             return
         stamp_ns, cell = point
         if self._refresh_inputs():
@@ -478,6 +528,12 @@ class ArbiterNode(Node):
             level = DiagnosticStatus.WARN
         now = self.get_clock().now().to_msg()
         self._status_pub.publish(encode_status(now, self.get_name(), values, level, str(values["state"])))
+
+
+    def destroy_node(self) -> None:
+        # A build under way ends with the process (node_main's os._exit), not waited for.
+        self._goal_worker.shutdown(wait=False, cancel_futures=True)
+        super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> int:

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 from sar_core.actions import action_deltas, action_names
+from sar_core.errors import ConfigError
 from sar_core.grid import Cell
 from sar_core.link_failsafe import FailsafeAction, LinkLossConfig, LinkLossFailsafe
 from sar_core.world import World
@@ -29,6 +30,16 @@ from sar_arbiter.decision import ArbiterConfig, Decision, Source, decide
 from sar_arbiter.mission_tracker import MissionConfig, MissionTracker, Outcome
 from sar_arbiter.outage_run_guard import RunPlan, flight_guard
 from sar_arbiter.steps_to_goal import moves_to_goal
+
+
+@dataclass(frozen=True)
+class GoalFields:
+    """What a flight to ``goal_cell`` needs before its first decision (``FlightArbiter.goal_fields``):
+    the exact moves to the goal of every cell, and the outage-run guard's plan (None without one)."""
+
+    goal_cell: Cell
+    moves_to_goal: npt.NDArray[np.float64]
+    run_plan: RunPlan | None
 
 
 @dataclass(frozen=True)
@@ -77,13 +88,29 @@ class FlightArbiter:
         self.measured_outage = LinkLossFailsafe(self.link_loss.link_loss_timeout_s, FailsafeAction.NONE)
         self._last_link_ns: int | None = None
 
-    def start(self, goal_cell: Cell) -> None:
-        """A new flight to a validated goal cell."""
-        self.tracker.start(goal_cell)
-        self._moves_to_goal = moves_to_goal(self.world.occupied, goal_cell, self.connectivity)
+    def goal_fields(self, goal_cell: Cell) -> GoalFields:
+        """The distance fields of a flight to a validated goal cell (0.5 s of CPU at 25 km^2).
+
+        Reads the world, the belief and the configuration and changes nothing, so the node can
+        build them on a worker thread while it goes on hearing its inputs (its kernels release
+        the GIL) and then ``start`` the flight with them.
+        """
+        goal = tuple(int(c) for c in goal_cell)
+        moves = moves_to_goal(self.world.occupied, goal, self.connectivity)
         guard = flight_guard(self.world.occupied, self.outage, self.connectivity, self.arbiter,
                              self.link_loss, self.world.grid.cell_size_m)
-        self._run_plan = None if guard is None else guard.plan(goal_cell, self._moves_to_goal)
+        return GoalFields(goal, moves, None if guard is None else guard.plan(goal, moves))  # type: ignore[arg-type]
+
+    def start(self, goal_cell: Cell, fields: GoalFields | None = None) -> None:
+        """A new flight to a validated goal cell, with its ``goal_fields`` (built here if None)."""
+        goal = tuple(int(c) for c in goal_cell)
+        if fields is None:
+            fields = self.goal_fields(goal)  # type: ignore[arg-type]
+        elif tuple(fields.goal_cell) != goal:
+            raise ConfigError("fields", list(fields.goal_cell), f"the goal fields of cell {list(goal)}")
+        self.tracker.start(goal_cell)
+        self._moves_to_goal = fields.moves_to_goal
+        self._run_plan = fields.run_plan
         self._run_plan_checked = False
         self.previous_action = None
         self.extra_steps_used = 0

@@ -86,6 +86,11 @@ class InputWatch:
 
     # --- events --------------------------------------------------------------------------
 
+    def start_clock(self, now_s: float) -> None:
+        """The node can hear its inputs from ``now_s`` on: the vehicle's silence counts from there
+        until its first pose (not from the start of a constructor that took seconds)."""
+        self._started_s = now_s
+
     def start_flight(self) -> None:
         """A goal was accepted: from now on each pose waits for both agents' proposals."""
         self._flying = True

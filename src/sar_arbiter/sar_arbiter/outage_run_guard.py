@@ -139,7 +139,8 @@ def state_slots(blocked: npt.NDArray[np.bool_], outage: npt.NDArray[np.bool_], r
     return np.where(blocked, -1, base), int(slots.sum())
 
 
-@numba.njit(cache=True)
+# nogil: the arbiter node builds a goal's fields on a worker thread while its executor goes on.
+@numba.njit(cache=True, nogil=True)
 def _safe_moves(next_state, off_grid, blocked, outage, down, exit_ok, opposite, goal, base, queue):
     """D[base[s] + r]: fewest moves from (s, r) to ``goal`` with every run on the ladder (-1: none).
 
@@ -185,7 +186,7 @@ def _safe_moves(next_state, off_grid, blocked, outage, down, exit_ok, opposite, 
     return moves
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _escape_moves(next_state, off_grid, blocked, outage, goal):
     """Fewest moves from each cell to a covered cell or the goal (0 there; -1: none)."""
     n_states, n_actions = next_state.shape

@@ -19,7 +19,8 @@ from sar_core.transitions import cached_transitions
 UNREACHED = -1
 
 
-@numba.njit(cache=True)
+# nogil: the arbiter node builds a goal's fields on a worker thread while its executor goes on.
+@numba.njit(cache=True, nogil=True)
 def _bfs_moves(next_state, off_grid, blocked, goal):
     # Each state enters the queue at most once: the loop is bounded by the number of states.
     n_states, n_actions = next_state.shape
