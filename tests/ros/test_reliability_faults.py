@@ -83,11 +83,14 @@ def fly_towards(graph: FlightGraph, goal: tuple[int, int, int]) -> None:
     assert graph.status("arbiter")["decision_mode"] == "combined"
     # At speed factor 1 a cell takes 0.67 s, longer than the 0.5 s proposal timeout: the agents'
     # repeats (their heartbeat) must keep both heard, so once the tables are in, the arbiter
-    # never counts an agent silent.
-    first_s = next(r.time_s for r in graph.decisions
-                   if r.time_s >= sent and r.msg["source"] in COMBINED_SOURCES)
-    modes = [r.msg["decision_mode"] for r in graph.statuses["arbiter"] if r.time_s >= first_s]
-    assert set(modes) == {"combined"}, modes
+    # never counts an agent silent. "Once" is in the arbiter's order, not the probe's: the probe
+    # takes one message per topic and turn, so a status published before a decision can be taken
+    # after it (the shared status topic holds every node's). The status the arbiter publishes after
+    # its n-th move of the flight says steps >= n, any status before it fewer.
+    first = next(n for n, d in enumerate(graph.decisions_since(sent), 1) if d["source"] in COMBINED_SOURCES)
+    modes = [r.msg["decision_mode"] for r in graph.statuses["arbiter"]
+             if r.time_s >= sent and json.loads(r.msg["goal"]) == list(goal) and int(r.msg["steps"]) >= first]
+    assert modes and set(modes) == {"combined"}, modes
 
 
 # --- start orders (first: the module's graph below is not up yet, so /clock has one source) ---
