@@ -15,14 +15,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from outage_grids import shortest_path_table
 from sar_arbiter.combined_rollout import combined_rollout
 from sar_arbiter.decision import ArbiterConfig
 from sar_arbiter.outage_run_guard import flight_guard
-from sar_arbiter.steps_to_goal import moves_to_goal
 from sar_core.grid import Grid
 from sar_core.link_failsafe import FailsafeAction, LinkLossConfig, LinkLossFailsafe, outage_runs_s
 from sar_core.motion import delta_costs
-from sar_core.transitions import cached_transitions
 from sar_core.world import World, WorldConfig
 from sar_sim.uav_sim import SimConfig, UavSim, UavState
 
@@ -111,21 +110,21 @@ def test_one_speed_flown_runs_are_the_entered_ones_bit_for_bit() -> None:
         assert outage_runs_s(flags, step_s, flown=True) == outage_runs_s(flags, step_s)
 
 
-def shortest_path_table(occupied: np.ndarray, goal: tuple[int, int, int]) -> np.ndarray:
-    next_state, off_grid = cached_transitions(occupied.shape, 6)
-    d = moves_to_goal(occupied, goal)
-    return np.asarray(np.where(off_grid, -1000.0, -(1.0 + d[next_state])), dtype=np.float32)
+def climb_hole() -> tuple[World, np.ndarray, np.ndarray, tuple[int, int, int], tuple[int, int, int]]:
+    """(world, outage, a perfect table, start, goal): from (0, 0, 0) to (1, 0, 1) with the one
+    outage cell (1, 0, 0), so that the shortest path's first argmax (+x) enters it and climbs out."""
+    shape, start, goal = (2, 1, 2), (0, 0, 0), (1, 0, 1)
+    world = world_of(shape)
+    outage = np.zeros(shape, dtype=bool)
+    outage[1, 0, 0] = True
+    return world, outage, shortest_path_table(world.occupied, goal), start, goal
 
 
 def test_the_guard_keeps_the_vehicle_clock_within_the_timeout_on_a_climb_out_of_a_hole() -> None:
     # From (0, 0, 0) to (1, 0, 1): level into the hole at (1, 0, 0) and up (the shortest path's
     # first argmax, +x), or up and level. Both are 2 moves and 1 entered outage unit (3.3 s, within
     # the 1.5 units of a 5 s timeout), but the first one's climb out is 5.83 s on the clock.
-    shape, start, goal = (2, 1, 2), (0, 0, 0), (1, 0, 1)
-    world = world_of(shape)
-    outage = np.zeros(shape, dtype=bool)
-    outage[1, 0, 0] = True
-    q = shortest_path_table(world.occupied, goal)
+    world, outage, q, start, goal = climb_hole()
     config = ArbiterConfig()
     unguarded = combined_rollout(q, q, world.occupied, start, goal, config, 20).record.cells
     assert unguarded == [start, (1, 0, 0), goal]
@@ -148,11 +147,7 @@ def test_the_node_side_arbiter_climbs_before_the_hole_and_counts_the_runs_first_
     from sar_arbiter.flight_arbiter import FlightArbiter
     from sar_arbiter.mission_tracker import MissionConfig
 
-    shape, start, goal = (2, 1, 2), (0, 0, 0), (1, 0, 1)
-    world = world_of(shape)
-    outage = np.zeros(shape, dtype=bool)
-    outage[1, 0, 0] = True
-    q = shortest_path_table(world.occupied, goal)
+    world, outage, q, start, goal = climb_hole()
     fa = FlightArbiter(world, 6, ArbiterConfig(detour_budget_steps=0), MissionConfig(), 10.0, outage, M30T)
     fa.start(goal)
     row = q[world.grid.flat_index(start)]

@@ -12,7 +12,7 @@ from collections import deque
 
 import numpy as np
 import pytest
-from outage_grids import random_grid
+from outage_grids import random_grid, shortest_path_table
 from sar_arbiter.combined_rollout import combined_rollout
 from sar_arbiter.decision import ArbiterConfig, Source
 from sar_arbiter.flight_arbiter import FlightArbiter
@@ -31,7 +31,6 @@ from sar_core.grid import Grid
 from sar_core.link_failsafe import LinkLossConfig, outage_runs_s
 from sar_core.longest_outage_path import longest_run_cells
 from sar_core.motion import MotionConfig
-from sar_core.transitions import cached_transitions
 from sar_core.world import World, WorldConfig
 
 SHAPE = (12, 3, 1)
@@ -55,14 +54,6 @@ def strip_world() -> World:
     return World(config=config, grid=Grid(config.grid_config), ground_height_m=np.zeros(SHAPE[:2]),
                  occupied=np.zeros(SHAPE, dtype=bool), takeoff_cell=START,
                  bs_position_m=np.array([115.0, 25.0, 60.0]))
-
-
-def shortest_path_table(occupied: np.ndarray, goal: tuple[int, int, int]) -> np.ndarray:
-    """Q [S, 6] = -(1 + moves to the goal after the move): a perfect strategic (shortest-path) table."""
-    next_state, off_grid = cached_transitions(occupied.shape, 6)
-    d = moves_to_goal(occupied, goal)
-    q = np.where(off_grid, -1000.0, -(1.0 + d[next_state]))
-    return np.asarray(q, dtype=np.float32)
 
 
 def paper_guard(outage: np.ndarray, limit: float = 7) -> OutageRunGuard:

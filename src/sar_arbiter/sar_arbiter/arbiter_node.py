@@ -248,7 +248,6 @@ class ArbiterNode(Node):
         # decision is taken, and the proposals for the new goal are kept from now on.
         self._goal_pub.publish(msg)
         self._book.start_flight(cell)
-        self._decision_point = None
         if self._pending_goal is not None:
             self._pending_goal[1].cancel()     # superseded: not built if not started yet
         self._pending_goal = (cell, self._goal_worker.submit(self.flight.goal_fields, cell))
@@ -260,13 +259,11 @@ class ArbiterNode(Node):
     def _on_goal_fields(self) -> None:
         """Timer while a goal's fields are built: once they are in, its flight starts."""
         pending = self._pending_goal
-        if pending is not None and not pending[1].done():
+        if pending is None or not pending[1].done():
             return
-        if self._fields_timer is not None:
-            self.destroy_timer(self._fields_timer)
-            self._fields_timer = None
-        if pending is None:
-            return
+        # This callback is the timer's own, so the timer exists; it lives only while a goal is pending.
+        self.destroy_timer(self._fields_timer)  # type: ignore[arg-type]
+        self._fields_timer = None
         cell, future = pending
         self._pending_goal = None
         try:
